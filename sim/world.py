@@ -1,0 +1,115 @@
+"""The world state: a struct of arrays with a leading batch axis.
+
+Frame: ENU. x east in [0, W], y north in [0, H], metres; heading counter-clockwise from +x (east), radians,
+wrapped to [-pi, pi). Agent axis A = n_pursuers_max + 1: slots 0..U-1 are pursuers, slot U (the last) is
+the enemy. A pursuer slot not used in this episode has `present = False`; a lost UAV has `alive = False`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+
+
+class Outcome(enum.IntEnum):
+    """How an episode stands. Anything but RUNNING ends it."""
+
+    RUNNING = 0
+    CAPTURED = 1     # a pursuer came within capture_radius_m of the enemy: success
+    BREACHED = 2     # the enemy entered the PA: failure
+    TIMEOUT = 3      # time limit reached: not captured, but the PA was defended
+    EVADER_LOST = 4  # the enemy collided with an NFZ or left the battlefield: not captured, defended
+
+
+@dataclass(frozen=True)
+class World:
+    """B worlds. Arrays are owned by the world; `step` returns a new World rather than writing into one."""
+
+    pos_m: np.ndarray          # [B, A, 2] float64, ENU position
+    speed_m_s: np.ndarray      # [B, A] float64, ground speed along heading
+    heading_rad: np.ndarray    # [B, A] float64, ENU heading, CCW from east, in [-pi, pi)
+    alive: np.ndarray          # [B, A] bool, flying (present and not lost)
+    present: np.ndarray        # [B, A] bool, slot used in this episode
+    slot: np.ndarray           # [B, A] int64, encirclement slot of each pursuer (0..n_slots-1), -1 if none
+    n_slots: np.ndarray        # [B] int64, slots on the circle (= alive pursuers when last assigned)
+    pa_center_m: np.ndarray    # [B, 2] float64
+    pa_radius_m: np.ndarray    # [B] float64
+    nfz_center_m: np.ndarray   # [B, K, 2] float64
+    nfz_radius_m: np.ndarray   # [B, K] float64
+    nfz_present: np.ndarray    # [B, K] bool
+    step: np.ndarray           # [B] int64, steps taken this episode
+    outcome: np.ndarray        # [B] int8, an Outcome
+
+    @property
+    def batch_size(self) -> int:
+        return self.pos_m.shape[0]
+
+    @property
+    def n_agents(self) -> int:
+        return self.pos_m.shape[1]
+
+    @property
+    def n_pursuer_slots(self) -> int:
+        return self.pos_m.shape[1] - 1
+
+    @property
+    def evader(self) -> int:
+        """Index of the enemy on the agent axis."""
+        return self.pos_m.shape[1] - 1
+
+    @property
+    def pursuer_alive(self) -> np.ndarray:
+        return self.alive[:, :-1]
+
+    @property
+    def n_pursuers(self) -> np.ndarray:
+        """[B] pursuers present this episode."""
+        return self.present[:, :-1].sum(axis=1)
+
+    @property
+    def done(self) -> np.ndarray:
+        return self.outcome != Outcome.RUNNING
+
+    def replace(self, **changes: np.ndarray) -> "World":
+        return dataclasses.replace(self, **changes)
+
+    def index(self, rows: np.ndarray | slice | int) -> "World":
+        """The worlds at `rows` (kept batched: an int gives B = 1)."""
+        if isinstance(rows, (int, np.integer)):
+            rows = slice(int(rows), int(rows) + 1)
+        return World(**{f.name: getattr(self, f.name)[rows] for f in dataclasses.fields(self)})
+
+    def copy(self) -> "World":
+        return World(**{f.name: getattr(self, f.name).copy() for f in dataclasses.fields(self)})
+
+    def read_only(self) -> "World":
+        """Views of the arrays that raise on write: what policies are handed."""
+        views = {}
+        for f in dataclasses.fields(self):
+            view = getattr(self, f.name).view()
+            view.flags.writeable = False
+            views[f.name] = view
+        return World(**views)
+
+    @staticmethod
+    def concat(worlds: list["World"]) -> "World":
+        return World(**{f.name: np.concatenate([getattr(w, f.name) for w in worlds])
+                        for f in dataclasses.fields(World)})
+
+
+def speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
+    """([A] minimum, [A] maximum) speed in m/s: pursuers first, the enemy last."""
+    lo = np.full(n_agents, cfg.pursuer_speed_min_m_s)
+    hi = np.full(n_agents, cfg.pursuer_speed_max_m_s)
+    lo[-1], hi[-1] = cfg.evader_speed_min_m_s, cfg.evader_speed_max_m_s
+    return lo, hi
+
+
+def agent_names(n_pursuer_slots: int) -> list[str]:
+    """Names of the agent axis: pursuer_0..pursuer_{U-1}, evader_0."""
+    return [f"pursuer_{i}" for i in range(n_pursuer_slots)] + ["evader_0"]
