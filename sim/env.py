@@ -1,0 +1,75 @@
+"""The batched environment for training and evaluation: B worlds, arrays in and out, auto-reset.
+
+    env = BatchedPursuitEnv(cfg, batch_size=1024, seed=0)
+    obs = env.reset()                                   # [B, A, 16] float32
+    obs, rewards, terminated, truncated, info = env.step(actions)   # actions [B, A, 2], physical units
+
+- `terminated[b, a]`: agent a's episode ended this step (it was lost, or the episode ended by capture, breach or
+  the enemy's loss). `truncated[b]`: the time limit ended world b.
+- `info["acting"]` [B, A]: agents that were alive and acted this step (only their transitions are real).
+- Worlds that finished are reset at once: `info["done"]` [B] marks them, `info["final_obs"]` [B, A, 16] holds the
+  observation of the finished world (for bootstrapping), `info["final_outcome"]` [B] its Outcome,
+  `info["episode_return"]` [B, A] and `info["episode_steps"]` [B] its totals; the returned `obs` rows are the new
+  worlds'.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+from sim.observe import observe
+from sim.scenario import reset_where, sample_worlds
+from sim.step import step
+from sim.world import Outcome, World
+
+
+class BatchedPursuitEnv:
+    def __init__(self, cfg: ScenarioConfig, batch_size: int, seed: int | np.random.SeedSequence = 0,
+                 n_pursuers: int | None = None, auto_reset: bool = True):
+        self.cfg = cfg
+        self.batch_size = batch_size
+        self.n_pursuers = n_pursuers
+        self.auto_reset = auto_reset
+        self._seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.world: World | None = None
+        self._return = np.zeros((batch_size, cfg.n_pursuers_max + 1))
+
+    @property
+    def n_agents(self) -> int:
+        return self.cfg.n_pursuers_max + 1
+
+    def reset(self, seed: int | None = None) -> np.ndarray:
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+        self.world = sample_worlds(self.cfg, self.rng, self.batch_size, self.n_pursuers)
+        self._return[:] = 0.0
+        return observe(self.world, self.cfg)
+
+    def step(self, actions: np.ndarray):
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        before = self.world
+        world, result = step(before, actions, self.cfg)
+        obs = observe(world, self.cfg, result.geometry)
+        self._return += result.rewards
+        done = world.outcome != Outcome.RUNNING
+        truncated = world.outcome == Outcome.TIMEOUT
+        ended = done & ~truncated
+        terminated = (result.lost | ended[:, None]) & before.alive
+        info = {"acting": before.alive & (before.outcome == Outcome.RUNNING)[:, None], "done": done,
+                "outcome": world.outcome, "lost": result.lost}
+        if done.any():
+            info["final_obs"] = obs.copy()
+            info["final_outcome"] = world.outcome.copy()
+            info["episode_return"] = self._return.copy()
+            info["episode_steps"] = world.step.copy()
+            info["final_world"] = world
+            if self.auto_reset:
+                world = reset_where(world, done, self.cfg, self.rng, self.n_pursuers)
+                fresh = observe(world.index(np.flatnonzero(done)), self.cfg)
+                obs[done] = fresh
+                self._return[done] = 0.0
+        self.world = world
+        return obs, result.rewards, terminated, truncated, info

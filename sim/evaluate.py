@@ -1,0 +1,127 @@
+"""Evaluation: many episodes at once in one batched world, and their statistics with Wilson intervals.
+
+Episode i of a run with seed S is drawn from `np.random.default_rng([S, i])`, so an episode is the same whatever
+the batch size, and seed ranges used for training and for evaluation cannot overlap by accident when they differ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+from sim.policy import Policy, combine
+from sim.scenario import sample_worlds
+from sim.step import step
+from sim.world import Outcome, World
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval for a binomial proportion."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return (max(0.0, centre - half), min(1.0, centre + half))
+
+
+def episode_worlds(cfg: ScenarioConfig, seed: int, first: int, count: int,
+                   n_pursuers: int | None = None) -> World:
+    """Worlds of episodes first..first+count-1 of seed `seed`, one generator each."""
+    return World.concat([sample_worlds(cfg, np.random.default_rng([seed, i]), 1, n_pursuers)
+                         for i in range(first, first + count)])
+
+
+@dataclass
+class Rate:
+    count: int
+    episodes: int
+    rate: float
+    ci95: tuple[float, float]
+
+    @classmethod
+    def of(cls, count: int, episodes: int) -> "Rate":
+        return cls(int(count), int(episodes), count / max(episodes, 1), wilson_interval(int(count), int(episodes)))
+
+    def __str__(self) -> str:
+        lo, hi = self.ci95
+        return f"{100 * self.rate:5.1f}% [{100 * lo:5.1f}, {100 * hi:5.1f}] ({self.count}/{self.episodes})"
+
+
+@dataclass
+class EvalReport:
+    episodes: int
+    seed: int
+    success: Rate                 # captured before breach or time limit
+    defended: Rate                # no breach by the end (captured, timed out, or the enemy was lost)
+    breach: Rate
+    timeout: Rate
+    evader_lost: Rate
+    mean_time_to_capture_s: float | None
+    mean_pursuers_lost: float
+    by_team_size: dict[int, dict] = field(default_factory=dict)
+    config: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
+                 n_pursuers: int | None = None, batch_size: int = 500,
+                 progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+    """Fly `episodes` episodes to their end; returns per-episode outcome, steps, team size and losses."""
+    out = {"outcome": [], "steps": [], "n_pursuers": [], "lost": []}
+    for first in range(0, episodes, batch_size):
+        count = min(batch_size, episodes - first)
+        world = episode_worlds(cfg, seed, first, count, n_pursuers)
+        start_alive = world.alive[:, :-1].sum(axis=1)
+        while not world.done.all():
+            view = world.read_only()
+            world, _ = step(world, combine(view, cfg, pursuers, evader), cfg)
+        out["outcome"].append(world.outcome)
+        out["steps"].append(world.step)
+        out["n_pursuers"].append(start_alive)
+        out["lost"].append(start_alive - world.alive[:, :-1].sum(axis=1))
+        if progress:
+            progress(count)
+    return {k: np.concatenate(v) for k, v in out.items()}
+
+
+def summarise(cfg: ScenarioConfig, results: dict[str, np.ndarray], seed: int) -> EvalReport:
+    outcome = results["outcome"]
+
+    def rates(sel: np.ndarray) -> dict:
+        n = int(sel.sum())
+        o = outcome[sel]
+        captured = o == Outcome.CAPTURED
+        t = results["steps"][sel][captured] * cfg.dt_s
+        return {
+            "episodes": n,
+            "success": Rate.of(captured.sum(), n),
+            "defended": Rate.of((o != Outcome.BREACHED).sum(), n),
+            "breach": Rate.of((o == Outcome.BREACHED).sum(), n),
+            "timeout": Rate.of((o == Outcome.TIMEOUT).sum(), n),
+            "evader_lost": Rate.of((o == Outcome.EVADER_LOST).sum(), n),
+            "mean_time_to_capture_s": float(t.mean()) if len(t) else None,
+            "mean_pursuers_lost": float(results["lost"][sel].mean()) if n else 0.0,
+        }
+
+    everything = rates(np.ones(len(outcome), bool))
+    everything.pop("episodes")
+    by_size = {}
+    for size in np.unique(results["n_pursuers"]):
+        r = rates(results["n_pursuers"] == size)
+        by_size[int(size)] = {k: (asdict(v) if isinstance(v, Rate) else v) for k, v in r.items()}
+    return EvalReport(episodes=len(outcome), seed=seed, by_team_size=by_size, config=cfg.to_dict(), **everything)
+
+
+def evaluate(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
+             n_pursuers: int | None = None, batch_size: int = 500,
+             progress: Callable[[int], None] | None = None) -> EvalReport:
+    results = run_episodes(cfg, pursuers, evader, episodes, seed, n_pursuers, batch_size, progress)
+    return summarise(cfg, results, seed)
