@@ -1,0 +1,129 @@
+"""One world of a batch, as plain arrays: what every sink (MCAP, Rerun) draws and what replay rebuilds.
+
+`WorldFrame.from_world(world, index, sim_time_s)` takes row `index` of a batched `sim.world.World`;
+`to_json()` / `from_json()` are the exact round trip used by the `/world/state` channel. `events_between`
+names what happened between two frames (a UAV lost, the episode ended, a new episode began).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim.world import Outcome, World
+
+OUTCOME_NAMES = {int(o): o.name.lower() for o in Outcome}
+OUTCOME_BY_NAME = {name: code for code, name in OUTCOME_NAMES.items()}
+
+
+@dataclass(frozen=True)
+class WorldFrame:
+    """A single world at one instant (ENU, metres, radians). Agent axis A: pursuer slots, then the enemy."""
+
+    sim_time_s: float
+    step: int
+    world_index: int
+    pos_m: np.ndarray           # [A, 2] float64
+    speed_m_s: np.ndarray       # [A] float64
+    heading_rad: np.ndarray     # [A] float64, ENU, CCW from east
+    alive: np.ndarray           # [A] bool
+    present: np.ndarray         # [A] bool
+    slot: np.ndarray            # [A] int64, -1 if none
+    n_slots: int
+    pa_center_m: np.ndarray     # [2]
+    pa_radius_m: float
+    nfz_center_m: np.ndarray    # [K, 2]
+    nfz_radius_m: np.ndarray    # [K]
+    nfz_present: np.ndarray     # [K] bool
+    outcome: int                # an Outcome code
+
+    @property
+    def n_agents(self) -> int:
+        return self.pos_m.shape[0]
+
+    @property
+    def evader(self) -> int:
+        return self.pos_m.shape[0] - 1
+
+    @property
+    def outcome_name(self) -> str:
+        return OUTCOME_NAMES.get(int(self.outcome), f"unknown_{int(self.outcome)}")
+
+    @classmethod
+    def from_world(cls, world: World, index: int, sim_time_s: float) -> "WorldFrame":
+        """Row `index` of a batched world, copied (the frame does not alias the world's arrays)."""
+        if not 0 <= index < world.batch_size:
+            raise IndexError(f"world index {index} outside batch of {world.batch_size}")
+        i = index
+        return cls(
+            sim_time_s=float(sim_time_s), step=int(world.step[i]), world_index=int(i),
+            pos_m=world.pos_m[i].astype(np.float64, copy=True),
+            speed_m_s=world.speed_m_s[i].astype(np.float64, copy=True),
+            heading_rad=world.heading_rad[i].astype(np.float64, copy=True),
+            alive=world.alive[i].astype(bool, copy=True), present=world.present[i].astype(bool, copy=True),
+            slot=world.slot[i].astype(np.int64, copy=True), n_slots=int(world.n_slots[i]),
+            pa_center_m=world.pa_center_m[i].astype(np.float64, copy=True),
+            pa_radius_m=float(world.pa_radius_m[i]),
+            nfz_center_m=world.nfz_center_m[i].astype(np.float64, copy=True),
+            nfz_radius_m=world.nfz_radius_m[i].astype(np.float64, copy=True),
+            nfz_present=world.nfz_present[i].astype(bool, copy=True),
+            outcome=int(world.outcome[i]),
+        )
+
+    def to_json(self) -> dict:
+        """The `swarm.WorldState` body (see docs/LOG_SCHEMA.md)."""
+        return {
+            "sim_time_s": self.sim_time_s, "step": self.step, "world_index": self.world_index,
+            "pos_m": self.pos_m.tolist(), "speed_m_s": self.speed_m_s.tolist(),
+            "heading_rad": self.heading_rad.tolist(), "alive": self.alive.tolist(),
+            "present": self.present.tolist(), "slot": self.slot.tolist(), "n_slots": self.n_slots,
+            "pa_center_m": self.pa_center_m.tolist(), "pa_radius_m": self.pa_radius_m,
+            "nfz_center_m": self.nfz_center_m.tolist(), "nfz_radius_m": self.nfz_radius_m.tolist(),
+            "nfz_present": self.nfz_present.tolist(), "outcome": self.outcome_name,
+        }
+
+    @classmethod
+    def from_json(cls, body: dict) -> "WorldFrame":
+        return cls(
+            sim_time_s=float(body["sim_time_s"]), step=int(body["step"]), world_index=int(body["world_index"]),
+            pos_m=np.asarray(body["pos_m"], np.float64).reshape(-1, 2),
+            speed_m_s=np.asarray(body["speed_m_s"], np.float64),
+            heading_rad=np.asarray(body["heading_rad"], np.float64),
+            alive=np.asarray(body["alive"], bool), present=np.asarray(body["present"], bool),
+            slot=np.asarray(body["slot"], np.int64), n_slots=int(body["n_slots"]),
+            pa_center_m=np.asarray(body["pa_center_m"], np.float64),
+            pa_radius_m=float(body["pa_radius_m"]),
+            nfz_center_m=np.asarray(body["nfz_center_m"], np.float64).reshape(-1, 2),
+            nfz_radius_m=np.asarray(body["nfz_radius_m"], np.float64),
+            nfz_present=np.asarray(body["nfz_present"], bool),
+            outcome=OUTCOME_BY_NAME.get(body["outcome"], -1),
+        )
+
+
+@dataclass(frozen=True)
+class Event:
+    """Something that happened at one instant: kind is lost | captured | breached | timeout | evader_lost |
+    episode_start; agent is the agent index (-1 for the whole world); where_m the ENU position it happened at."""
+
+    kind: str
+    agent: int
+    where_m: tuple[float, float]
+    sim_time_s: float
+
+    def text(self) -> str:
+        who = "world" if self.agent < 0 else f"agent {self.agent}"
+        return f"{self.kind} ({who}) at ({self.where_m[0]:.1f}, {self.where_m[1]:.1f}) m, t = {self.sim_time_s:.2f} s"
+
+
+def events_between(prev: WorldFrame | None, cur: WorldFrame) -> list[Event]:
+    """Events that turn `prev` into `cur` (prev None: the first frame of a run starts an episode)."""
+    t = cur.sim_time_s
+    if prev is None or cur.step < prev.step or cur.step == 0 and prev.step != 0:
+        return [Event("episode_start", -1, tuple(cur.pa_center_m.tolist()), t)]
+    events = []
+    for a in np.flatnonzero(prev.alive & ~cur.alive & cur.present):
+        events.append(Event("lost", int(a), tuple(cur.pos_m[a].tolist()), t))
+    if prev.outcome == Outcome.RUNNING and cur.outcome != Outcome.RUNNING:
+        events.append(Event(cur.outcome_name, -1, tuple(cur.pos_m[cur.evader].tolist()), t))
+    return events

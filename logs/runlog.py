@@ -1,0 +1,244 @@
+"""`RunLog`: the per-run logging API every command calls (one MCAP file per run, optionally a live Rerun sink).
+
+    from logs import RunLog, run_metadata
+    meta = run_metadata("demo", cfg, seed=7, policy="scripted")
+    with RunLog.open("runs/demo/run.mcap", meta, cfg=cfg) as log:
+        log.log_world(world, cfg, sim_time_s=t, obs=obs, actions=actions, rewards=rewards)   # world row 0
+        log.log_mavlink(frame_bytes, "from_vehicle", sysid=2)          # receive time = now
+        log.log_telemetry(2, "GLOBAL_POSITION_INT", {"lat": ..., ...}, time_s=t)
+        log.log_setpoint(2, "SET_POSITION_TARGET_LOCAL_NED", {"vn_m_s": 1.0, ...}, time_s=t)
+        log.log_link_event(2, "lost", "no HEARTBEAT for 1.5 s", time_s=t)
+        log.log_metrics({"generation": 3, "fitness": [...], "elite": 1, "success_rate": 0.4, "losses": {...}})
+
+Every call returns at once: messages go to a bounded queue and one writer thread serialises and writes them
+(see `logs.writer`). A full queue drops and counts messages; `stats()` reports the counts and they are written
+to the run-end metadata. Batched worlds: `log_world` logs row `index` (the run's `world_index`, default 0).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from mcap_protobuf.schema import build_file_descriptor_set
+
+from logs import foxglove_msgs as fox
+from logs import schemas as S
+from logs.frame import Event, WorldFrame, events_between
+from logs.writer import McapRunWriter
+from sim.config import ScenarioConfig
+from sim.world import World
+
+
+def _json(body: Any) -> bytes:
+    return json.dumps(body, separators=(",", ":")).encode()
+
+
+def _proto(msg: Any) -> bytes:
+    return msg.SerializeToString()
+
+
+def _rows(values: np.ndarray | None, index: int, batched_ndim: int) -> list | None:
+    """Row `index` of a batched array (or the array itself if it is already one world's), as lists."""
+    if values is None:
+        return None
+    values = np.asarray(values)
+    return (values[index] if values.ndim == batched_ndim else values).tolist()
+
+
+class RunLog:
+    """One run's log. Use `RunLog.open(...)`; close it (or use `with`) to write the summary and footer."""
+
+    def __init__(self, writer: McapRunWriter, cfg: ScenarioConfig | None, world_index: int, rerun_sink=None):
+        self._w = writer
+        self._cfg = cfg
+        self.world_index = int(world_index)
+        self._rerun = rerun_sink
+        self._prev_frame: WorldFrame | None = None
+        self._n_world_frames = 0
+        self._json_schema: dict[str, int] = {}
+        self._channels: dict[str, int] = {}
+        self._proto_schema: dict[str, int] = {}
+        self._t0_wall_s = time.time()
+
+    @classmethod
+    def open(cls, path: str | Path, metadata: dict[str, str], *, cfg: ScenarioConfig | None = None,
+             world_index: int = 0, queue_max: int = 200_000, flush_interval_s: float = 1.0,
+             rerun_sink=None) -> "RunLog":
+        """Create the file, write the `swarm.run` metadata record and register the fixed channels."""
+        writer = McapRunWriter(path, queue_max=queue_max, flush_interval_s=flush_interval_s)
+        writer.add_metadata(S.METADATA_RUN, metadata)
+        log = cls(writer, cfg, world_index, rerun_sink)
+        for topic, name in ((S.T_WORLD_STATE, "swarm.WorldState"), (S.T_WORLD_EVENTS, "swarm.WorldEvent"),
+                            (S.T_OBSERVATIONS, "swarm.Observations"), (S.T_ACTIONS, "swarm.Actions"),
+                            (S.T_REWARDS, "swarm.Rewards"), (S.T_SETPOINTS, "swarm.Setpoint"),
+                            (S.T_LINK_EVENTS, "swarm.LinkEvent"), (S.T_TRAIN_METRICS, "swarm.TrainMetrics"),
+                            (S.T_EVAL, "swarm.EvalSummary")):
+            log._json_channel(topic, name)
+        for topic, kind in ((S.T_SCENE, "scene"), (S.T_POSES, "poses"), (S.T_TRANSFORMS, "transforms"),
+                            (S.T_LOG, "log")):
+            log._proto_channel(topic, fox.PROTO_TYPES[kind])
+        return log
+
+    @property
+    def path(self) -> Path:
+        return self._w.path
+
+    # -- channels --------------------------------------------------------------------------------------
+    def _json_channel(self, topic: str, schema_name: str, metadata: dict[str, str] | None = None) -> int:
+        if topic not in self._channels:
+            if schema_name not in self._json_schema:
+                self._json_schema[schema_name] = self._w.add_schema(schema_name, "jsonschema",
+                                                                    S.schema_bytes(schema_name))
+            meta = {"schema_version": str(S.LOG_SCHEMA_VERSION), **(metadata or {})}
+            self._channels[topic] = self._w.add_channel(topic, "json", self._json_schema[schema_name], meta)
+        return self._channels[topic]
+
+    def _proto_channel(self, topic: str, msg_type: type) -> int:
+        name = msg_type.DESCRIPTOR.full_name
+        if name not in self._proto_schema:
+            data = build_file_descriptor_set(msg_type).SerializeToString()
+            self._proto_schema[name] = self._w.add_schema(name, "protobuf", data)
+        meta = {"schema_version": str(S.LOG_SCHEMA_VERSION)}
+        self._channels[topic] = self._w.add_channel(topic, "protobuf", self._proto_schema[name], meta)
+        return self._channels[topic]
+
+    def _mavlink_channel(self, sysid: int, direction: str, dialect: str) -> int:
+        topic = S.mavlink_topic(sysid, direction)
+        if topic not in self._channels:
+            meta = {"sysid": str(int(sysid)), "dialect": dialect, "direction": direction, "mavlink_version": "2",
+                    "schema_version": str(S.LOG_SCHEMA_VERSION),
+                    "timestamps": "log_time = receive time (from_vehicle) or send time (to_vehicle), ns since epoch"}
+            self._channels[topic] = self._w.add_channel(topic, S.MAVLINK_ENCODING, 0, meta)
+        return self._channels[topic]
+
+    # -- world ---------------------------------------------------------------------------------------------
+    def log_world(self, world: World, cfg: ScenarioConfig | None = None, sim_time_s: float | None = None,
+                  obs: np.ndarray | None = None, actions: np.ndarray | None = None,
+                  rewards: np.ndarray | None = None, index: int | None = None,
+                  wall_time_ns: int | None = None) -> list[Event]:
+        """Log one step of world row `index` (default: the run's world_index); returns the events it saw.
+
+        obs [B, A, F] or [A, F]; actions [B, A, 2] or [A, 2] (accel m/s^2, heading rate rad/s); rewards [B, A] or [A].
+        sim_time_s is the run's sim clock (monotonic across episodes); it defaults to (calls so far) * cfg.dt_s."""
+        cfg = cfg or self._cfg
+        if cfg is None:
+            raise ValueError("log_world needs a ScenarioConfig (pass cfg here or to RunLog.open)")
+        self._cfg = cfg
+        i = self.world_index if index is None else int(index)
+        t_ns = time.time_ns() if wall_time_ns is None else int(wall_time_ns)
+        if sim_time_s is None:
+            sim_time_s = self._n_world_frames * cfg.dt_s
+        self._n_world_frames += 1
+        frame = WorldFrame.from_world(world, i, sim_time_s)
+        events = events_between(self._prev_frame, frame)
+        self._prev_frame = frame
+        self._w.write_expanded(self._channels[S.T_WORLD_STATE], self._expand_world, (frame, t_ns, events, cfg))
+        stamp = {"sim_time_s": frame.sim_time_s, "step": frame.step, "world_index": i}
+        if obs is not None:
+            self._w.write_encoded(self._channels[S.T_OBSERVATIONS], t_ns, _json, {**stamp, "obs": _rows(obs, i, 3)})
+        if actions is not None:
+            a = np.asarray(actions)
+            a = a[i] if a.ndim == 3 else a
+            self._w.write_encoded(self._channels[S.T_ACTIONS], t_ns, _json,
+                                  {**stamp, "accel_m_s2": a[:, 0].tolist(), "heading_rate_rad_s": a[:, 1].tolist()})
+        if rewards is not None:
+            self._w.write_encoded(self._channels[S.T_REWARDS], t_ns, _json, {**stamp, "reward": _rows(rewards, i, 2)})
+        if self._rerun is not None:
+            self._rerun.log_frame(frame, cfg, wall_time_s=t_ns * 1e-9, events=events,
+                                  rewards=None if rewards is None else _rows(rewards, i, 2))
+        return events
+
+    def _expand_world(self, item: tuple) -> list[tuple]:
+        frame, t_ns, events, cfg = item
+        ch = self._channels
+        out = [(ch[S.T_WORLD_STATE], t_ns, t_ns, frame.step, _json(frame.to_json())),
+               (ch[S.T_SCENE], t_ns, t_ns, frame.step, _proto(fox.scene_update(frame, t_ns, cfg.width_m, cfg.height_m))),
+               (ch[S.T_POSES], t_ns, t_ns, frame.step, _proto(fox.poses_in_frame(frame, t_ns))),
+               (ch[S.T_TRANSFORMS], t_ns, t_ns, frame.step, _proto(fox.frame_transforms(frame, t_ns)))]
+        for ev in events:
+            body = {"sim_time_s": ev.sim_time_s, "step": frame.step, "world_index": frame.world_index,
+                    "kind": ev.kind, "agent": ev.agent, "where_m": list(ev.where_m), "text": ev.text()}
+            out.append((ch[S.T_WORLD_EVENTS], t_ns, t_ns, frame.step, _json(body)))
+            level = "warning" if ev.kind in ("lost", "breached") else "info"
+            out.append((ch[S.T_LOG], t_ns, t_ns, 0, _proto(fox.log_line(ev.text(), t_ns, level, "world"))))
+        return out
+
+    # -- MAVLink and the link ----------------------------------------------------------------------------
+    def log_mavlink(self, raw: bytes, direction: str, sysid: int, t_ns: int | None = None,
+                    dialect: str = "ardupilotmega") -> bool:
+        """One raw MAVLink frame exactly as on the wire; t_ns is its receive (or send) time, default now."""
+        ch = self._channels.get(f"/mavlink/{sysid}/{direction}") or self._mavlink_channel(sysid, direction, dialect)
+        seq = raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0)
+        return self._w.write(ch, time.time_ns() if t_ns is None else t_ns, bytes(raw), None, seq)
+
+    def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
+        """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""
+        topic = S.telemetry_topic(sysid)
+        ch = self._channels.get(topic) or self._json_channel(topic, "swarm.Telemetry", {"sysid": str(int(sysid))})
+        body = {"sysid": int(sysid), "time_s": float(time_s), "msg_type": msg_type, "fields": fields}
+        return self._w.write_encoded(ch, time.time_ns() if t_ns is None else t_ns, _json, body)
+
+    def log_setpoint(self, sysid: int, kind: str, fields: dict[str, float], time_s: float,
+                     t_ns: int | None = None) -> bool:
+        body = {"sysid": int(sysid), "time_s": float(time_s), "kind": kind,
+                "fields": {k: float(v) for k, v in fields.items()}}
+        return self._w.write_encoded(self._channels[S.T_SETPOINTS], time.time_ns() if t_ns is None else t_ns,
+                                     _json, body)
+
+    def log_link_event(self, sysid: int, kind: str, detail: str = "", time_s: float = 0.0,
+                       t_ns: int | None = None) -> bool:
+        """kind: connected | lost | recovered | mode_change | failsafe | armed | disarmed | other."""
+        if kind not in S.LINK_EVENT_KINDS:
+            raise ValueError(f"link event kind {kind!r}: expected one of {', '.join(S.LINK_EVENT_KINDS)}")
+        t_ns = time.time_ns() if t_ns is None else t_ns
+        body = {"sysid": int(sysid), "time_s": float(time_s), "kind": kind, "detail": detail}
+        self._w.write_encoded(self._channels[S.T_LINK_EVENTS], t_ns, _json, body)
+        level = "warning" if kind in ("lost", "failsafe") else "info"
+        return self.log_text(f"vehicle {sysid}: {kind} {detail}".strip(), level, name="link", t_ns=t_ns)
+
+    def log_text(self, text: str, level: str = "info", name: str = "swarm", t_ns: int | None = None) -> bool:
+        t_ns = time.time_ns() if t_ns is None else t_ns
+        return self._w.write_encoded(self._channels[S.T_LOG], t_ns, _proto, fox.log_line(text, t_ns, level, name))
+
+    # -- training and evaluation ----------------------------------------------------------------------
+    def log_metrics(self, metrics: dict) -> bool:
+        """One generation: generation (int), fitness [individuals], elite (index), success_rate, losses {name:
+        value}, scalars {name: value}; any other numeric key goes into scalars."""
+        known = {"generation", "wall_time_s", "fitness", "elite", "success_rate", "losses", "scalars"}
+        body = {"generation": int(metrics["generation"]),
+                "wall_time_s": float(metrics.get("wall_time_s", time.time() - self._t0_wall_s)),
+                "fitness": [float(f) for f in metrics.get("fitness", [])],
+                "elite": None if metrics.get("elite") is None else int(metrics["elite"]),
+                "success_rate": None if metrics.get("success_rate") is None else float(metrics["success_rate"]),
+                "losses": {k: float(v) for k, v in metrics.get("losses", {}).items()},
+                "scalars": {**{k: float(v) for k, v in metrics.get("scalars", {}).items()},
+                            **{k: float(v) for k, v in metrics.items() if k not in known}}}
+        if self._rerun is not None:
+            self._rerun.log_metrics(body)
+        return self._w.write_encoded(self._channels[S.T_TRAIN_METRICS], time.time_ns(), _json, body)
+
+    def log_eval(self, name: str, rows: list[dict]) -> bool:
+        """An evaluation table: one dict per row (e.g. one per scenario or per policy)."""
+        columns = list(dict.fromkeys(k for row in rows for k in row))
+        return self._w.write_encoded(self._channels[S.T_EVAL], time.time_ns(), _json,
+                                     {"name": name, "columns": columns, "rows": rows})
+
+    # -- lifecycle ------------------------------------------------------------------------------------------
+    def stats(self) -> dict:
+        return self._w.stats()
+
+    def close(self, status: str = "completed") -> dict:
+        """Drain, write the run-end record and the footer; returns the writer's counters."""
+        end = {"status": status, "ended_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+               "wall_time_s": f"{time.time() - self._t0_wall_s:.3f}"}
+        return self._w.close(end)
+
+    def __enter__(self) -> "RunLog":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close("completed" if exc_type is None else f"failed: {exc_type.__name__}")
