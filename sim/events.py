@@ -39,26 +39,25 @@ class Events:
 def detect(world: World, geom: Geometry, cfg: ScenarioConfig, active: np.ndarray) -> Events:
     """Events in `world` (positions already moved); `active` [B] marks worlds that stepped this time."""
     alive = world.alive & active[:, None]
-    x, y = world.pos_m[..., 0], world.pos_m[..., 1]
-    out = alive & ((x < 0) | (x > cfg.width_m) | (y < 0) | (y > cfg.height_m))
-    nfz = alive & (geom.nfz_edge_dist_m.min(axis=2, initial=np.inf) <= cfg.danger_dist_m)
+    pos = world.pos_m
+    out = alive & ((pos < 0.0) | (pos > (cfg.width_m, cfg.height_m))).any(axis=2)
+    nfz = alive & (geom.nfz_edge_dist_m <= cfg.danger_dist_m).any(axis=2)
     U = world.n_pursuer_slots
-    pair = geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m
     uav = np.zeros_like(alive)
-    uav[:, :U] = alive[:, :U] & pair.any(axis=2)
+    uav[:, :U] = alive[:, :U] & (geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m).any(axis=2)
     lost = out | nfz | uav
 
     still = alive & ~lost
-    capture_dist = geom.agent_dist_m[:, :U, -1]                                    # [B, U] pursuer -> enemy
-    captured = active & still[:, -1] & (still[:, :U] & (capture_dist <= cfg.capture_radius_m)).any(axis=1)
-    to_pa = world.pos_m[:, -1] - world.pa_center_m
-    breached = active & still[:, -1] & (np.hypot(to_pa[:, 0], to_pa[:, 1]) <= world.pa_radius_m)
-    evader_lost = active & lost[:, -1]
+    near = still[:, :U] & (geom.agent_dist_m[:, :U, -1] <= cfg.capture_radius_m)          # [B, U]
+    evader_flying = still[:, -1]
+    captured = evader_flying & near.any(axis=1)
+    to_pa = pos[:, -1] - world.pa_center_m
+    breached = evader_flying & (np.einsum("bi,bi->b", to_pa, to_pa) <= world.pa_radius_m ** 2)
+    evader_lost = lost[:, -1]
     timeout = active & (world.step >= cfg.max_steps)
 
-    outcome = world.outcome.copy()
-    outcome = np.where(timeout, Outcome.TIMEOUT, outcome)
-    outcome = np.where(evader_lost, Outcome.EVADER_LOST, outcome)
-    outcome = np.where(breached, Outcome.BREACHED, outcome)
-    outcome = np.where(captured, Outcome.CAPTURED, outcome).astype(np.int8)
+    outcome = np.where(timeout, np.int8(Outcome.TIMEOUT), world.outcome)
+    outcome[evader_lost] = Outcome.EVADER_LOST
+    outcome[breached] = Outcome.BREACHED
+    outcome[captured] = Outcome.CAPTURED
     return Events(out, nfz, uav, lost, captured, breached, timeout & (outcome == Outcome.TIMEOUT), outcome)

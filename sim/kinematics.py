@@ -15,8 +15,11 @@ def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
     Shapes: pos [..., 2]; the rest [...] (speed limits broadcast). The caller clips the actions.
     Returns (pos', speed', heading') with heading wrapped to [-pi, pi).
     """
-    speed = np.clip(speed_m_s + accel_m_s2 * dt_s, speed_min_m_s, speed_max_m_s)
+    speed = np.minimum(np.maximum(speed_m_s + accel_m_s2 * dt_s, speed_min_m_s), speed_max_m_s)
     heading = wrap_pi(heading_rad + heading_rate_rad_s * dt_s)
     step_m = speed * dt_s
-    pos = pos_m + np.stack([step_m * np.cos(heading), step_m * np.sin(heading)], axis=-1)
+    pos = np.empty(np.broadcast_shapes(pos_m.shape, step_m.shape + (2,)))
+    pos[..., 0] = step_m * np.cos(heading)
+    pos[..., 1] = step_m * np.sin(heading)
+    pos += pos_m
     return pos, speed, heading

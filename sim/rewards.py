@@ -32,38 +32,51 @@ def _danger(dist_m: np.ndarray, cfg: ScenarioConfig) -> np.ndarray:
     return zone.sum(axis=-1)
 
 
+def _hypot(v: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.einsum("...i,...i->...", v, v))
+
+
+def _progress_goal(world: World) -> np.ndarray:
+    """[B, A, 2]: the enemy's position for pursuers, the PA centre for the enemy."""
+    goal = np.empty_like(world.pos_m)
+    goal[:, :-1] = world.pos_m[:, -1:]
+    goal[:, -1] = world.pa_center_m
+    return goal
+
+
 def rewards(before: World, after: World, geom_after: Geometry, events: Events, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A] reward of every UAV for the step from `before` to `after`."""
     U = before.n_pursuer_slots
-    earning = before.alive & (before.outcome == 0)[:, None]
-    nfz_dist = geom_after.nfz_edge_dist_m                                            # [B, A, K]
     dist = geom_after.agent_dist_m                                                   # [B, A, A]
-    terminal_sign = events.captured.astype(float) * cfg.capture_reward - events.breached * cfg.breach_reward
+    terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward    # [B], pursuers' view
 
-    # Pursuers.
-    d_tar_before = np.hypot(*np.moveaxis(before.pos_m[:, :U] - before.pos_m[:, -1:], -1, 0))
-    d_tar_after = np.hypot(*np.moveaxis(after.pos_m[:, :U] - after.pos_m[:, -1:], -1, 0))
-    r_all = cfg.b_all_per_m * (d_tar_before - d_tar_after)
+    # Danger (eq. 27) for everyone at once: pursuers against teammates and NFZ edges, the enemy against pursuers
+    # and NFZ edges. The pursuer-enemy pair is not a danger to the pursuer (coming close is the point).
+    pair = dist.copy()
+    pair[:, :U, -1] = np.inf
+    danger = _danger(np.concatenate([pair, geom_after.nfz_edge_dist_m], axis=2), cfg)        # [B, A]
+
+    # Progress (eq. 26, eq. 30): pursuers toward the enemy, the enemy toward the PA.
+    d_before = _hypot(before.pos_m - _progress_goal(before))
+    d_after = _hypot(after.pos_m - _progress_goal(after))
+    progress = cfg.b_all_per_m * (d_before - d_after)
+    bound = np.where(events.out_of_bounds, cfg.bound_reward, 0.0)
+
+    # Formation (eq. 25), pursuers only.
     nbr, nbr_ok = comms_neighbours(after, geom_after, cfg)
     if nbr.shape[2]:
-        d_ij = np.take_along_axis(dist[:, :U, :U], nbr, axis=2)
-        d_exp = np.take_along_axis(expected_pair_distance(before, cfg), nbr, axis=2)
+        rows = np.arange(before.batch_size)[:, None, None], np.arange(U)[None, :, None]
+        d_ij = dist[rows[0], rows[1], nbr]
+        d_exp = expected_pair_distance(before, cfg)[rows[0], rows[1], nbr]
         gap = np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0).sum(axis=2) / np.maximum(nbr_ok.sum(axis=2), 1)
     else:
-        gap = np.zeros_like(r_all)
-    r_single = cfg.b_neighbour_per_m * gap + cfg.b_target_per_m * np.abs(d_tar_after - cfg.encircle_radius_m)
-    r_danger = _danger(dist[:, :U, :U], cfg) + _danger(nfz_dist[:, :U], cfg)
-    r_bound = np.where(events.out_of_bounds[:, :U], cfg.bound_reward, 0.0)
-    pursuer = (cfg.c_single * r_single + cfg.c_all * r_all + cfg.c_danger * r_danger + cfg.c_bound * r_bound
-               + terminal_sign[:, None])
+        gap = np.zeros((before.batch_size, U))
+    r_single = cfg.b_neighbour_per_m * gap + cfg.b_target_per_m * np.abs(d_after[:, :U] - cfg.encircle_radius_m)
 
-    # The enemy.
-    d_pa_before = np.hypot(*(before.pos_m[:, -1] - before.pa_center_m).T)
-    d_pa_after = np.hypot(*(after.pos_m[:, -1] - after.pa_center_m).T)
-    e_all = cfg.b_all_per_m * (d_pa_before - d_pa_after)
-    e_danger = _danger(dist[:, -1, :U], cfg) + _danger(nfz_dist[:, -1], cfg)
-    e_bound = np.where(events.out_of_bounds[:, -1], cfg.bound_reward, 0.0)
-    evader = cfg.evader_b_all * e_all + cfg.evader_b_danger * e_danger + cfg.evader_b_bound * e_bound - terminal_sign
-
-    reward = np.concatenate([pursuer, evader[:, None]], axis=1)
+    reward = np.empty_like(progress)
+    reward[:, :U] = (cfg.c_single * r_single + cfg.c_all * progress[:, :U] + cfg.c_danger * danger[:, :U]
+                     + cfg.c_bound * bound[:, :U] + terminal[:, None])
+    reward[:, -1] = (cfg.evader_b_all * progress[:, -1] + cfg.evader_b_danger * danger[:, -1]
+                     + cfg.evader_b_bound * bound[:, -1] - terminal)
+    earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)

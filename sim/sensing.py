@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
 from sim.geometry import Geometry
 from sim.world import World
 
@@ -32,28 +31,34 @@ class RadarTracks:
 
 
 def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
-    heading = world.heading_rad[:, :, None]
-    dist = np.concatenate([geom.agent_dist_m, np.maximum(geom.nfz_edge_dist_m, 0.0)], axis=2)     # [B, A, A+K]
-    bearing = np.concatenate([geom.agent_bearing_rad, geom.nfz_bearing_rad], axis=2)
-    off_nose = wrap_pi(bearing - heading)
-    seen = (dist <= cfg.radar_range_m) & (np.abs(off_nose) <= cfg.radar_half_angle_rad)
-    seen &= world.alive[:, :, None]
     n_agents = world.n_agents
+    hx = np.cos(world.heading_rad)[:, :, None]
+    hy = np.sin(world.heading_rad)[:, :, None]
+    # Offsets to each object: agents, then NFZ centres (an NFZ is seen along the bearing to its centre).
+    dx = np.concatenate([geom.agent_dx_m, geom.nfz_dx_m], axis=2)                                 # [B, A, A+K]
+    dy = np.concatenate([geom.agent_dy_m, geom.nfz_dy_m], axis=2)
+    dist = np.concatenate([geom.agent_dist_m, np.maximum(geom.nfz_edge_dist_m, 0.0)], axis=2)
+    norm = np.concatenate([geom.agent_dist_m, geom.nfz_center_dist_m], axis=2)
+    forward = dx * hx + dy * hy
+    # Inside the fan: the angle off the nose is at most the half-angle, i.e. cos(off) >= cos(half).
+    seen = (dist <= cfg.radar_range_m) & (forward >= norm * np.cos(cfg.radar_half_angle_rad))
+    seen &= world.alive[:, :, None]
     key = np.where(seen, dist, np.inf)
     n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, key.shape[2])
     order = np.argsort(key, axis=2, kind="stable")[:, :, :n_keep]
-    d = np.take_along_axis(key, order, axis=2)
-    rel = -np.take_along_axis(off_nose, order, axis=2)   # beta = alpha - phi
-    valid = np.isfinite(d)
-    out_d = np.zeros(d.shape[:2] + (N_TRACK_SLOTS,))
-    out_b = np.zeros_like(out_d)
-    out_valid = np.zeros(out_d.shape, bool)
-    out_nfz = np.zeros(out_d.shape, bool)
-    out_d[:, :, :n_keep] = np.where(valid, d, 0.0)
-    out_b[:, :, :n_keep] = np.where(valid, rel, 0.0)
-    out_valid[:, :, :n_keep] = valid
-    out_nfz[:, :, :n_keep] = valid & (order >= n_agents)
-    return RadarTracks(out_d, out_b, out_valid, out_nfz)
+    rows = np.arange(key.shape[0])[:, None, None], np.arange(n_agents)[None, :, None]
+    d = key[rows[0], rows[1], order]
+    valid = d < np.inf
+    d = np.where(valid, d, 0.0)
+    fwd = forward[rows[0], rows[1], order]
+    ox, oy = dx[rows[0], rows[1], order], dy[rows[0], rows[1], order]
+    left = ox * hy - oy * hx                       # = -(h x d): positive when the object is to the right
+    b = np.where(valid, np.arctan2(left, fwd), 0.0)  # beta = alpha - phi
+    is_nfz = valid & (order >= n_agents)
+    if n_keep < N_TRACK_SLOTS:  # fewer trackable objects (or tracks) than slots: pad with zeros
+        pad = [(0, 0), (0, 0), (0, N_TRACK_SLOTS - n_keep)]
+        d, b, valid, is_nfz = (np.pad(x, pad) for x in (d, b, valid, is_nfz))
+    return RadarTracks(d, b, valid, is_nfz)
 
 
 def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -64,5 +69,5 @@ def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple
     dist = geom.agent_dist_m[:, :U, :U]
     key = np.where(dist <= cfg.comm_range_m, dist, np.inf)
     order = np.argsort(key, axis=2, kind="stable")[:, :, :m]
-    valid = np.isfinite(np.take_along_axis(key, order, axis=2))
+    valid = key[np.arange(key.shape[0])[:, None, None], np.arange(U)[None, :, None], order] < np.inf
     return order, valid

@@ -33,6 +33,8 @@ def check_actions(world: World, actions: np.ndarray) -> None:
     if actions.shape != expected:
         raise ActionError(f"actions must have shape {expected} (worlds, agents, [accel, heading rate]), "
                           f"got {actions.shape}")
+    if np.isfinite(actions).all():
+        return
     bad = ~np.isfinite(actions).all(axis=2) & world.alive
     if bad.any():
         b, a = np.argwhere(bad)[0]
@@ -51,24 +53,26 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     check_actions(world, actions)
     active = world.outcome == 0
     moving = world.alive & active[:, None]
-    accel = np.clip(actions[..., 0], -cfg.accel_max_m_s2, cfg.accel_max_m_s2)
-    rate = np.clip(actions[..., 1], -cfg.heading_rate_max_rad_s, cfg.heading_rate_max_rad_s)
+    accel = np.minimum(np.maximum(actions[..., 0], -cfg.accel_max_m_s2), cfg.accel_max_m_s2)
+    rate = np.minimum(np.maximum(actions[..., 1], -cfg.heading_rate_max_rad_s), cfg.heading_rate_max_rad_s)
     v_min, v_max = speed_limits(cfg, world.n_agents)
     pos, speed, heading = integrate(world.pos_m, world.speed_m_s, world.heading_rad, accel, rate, cfg.dt_s,
                                     v_min, v_max)
-    moved = world.replace(
-        pos_m=np.where(moving[..., None], pos, world.pos_m),
-        speed_m_s=np.where(moving, speed, world.speed_m_s),
-        heading_rad=np.where(moving, heading, world.heading_rad),
-        step=world.step + active,
-    )
+    if not moving.all():
+        pos = np.where(moving[..., None], pos, world.pos_m)
+        speed = np.where(moving, speed, world.speed_m_s)
+        heading = np.where(moving, heading, world.heading_rad)
+    moved = world.replace(pos_m=pos, speed_m_s=speed, heading_rad=heading, step=world.step + active)
     geom = geometry(moved)
     events = detect(moved, geom, cfg, active)
     reward = rewards(world, moved, geom, events, cfg)
-    alive = moved.alive & ~events.lost
+    if events.lost.any():
+        alive = moved.alive & ~events.lost
+        geom_after = without_agents(geom, events.lost)
+    else:
+        alive, geom_after = moved.alive, geom
     after = moved.replace(alive=alive, outcome=events.outcome)
     changed = (alive[:, :-1].sum(axis=1) != world.n_slots) & active
     if changed.any():
         after = assign_slots(after, changed)
-    result = StepResult(reward, events.lost, events.outcome, events, without_agents(geom, events.lost))
-    return after, result
+    return after, StepResult(reward, events.lost, events.outcome, events, geom_after)

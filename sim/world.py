@@ -26,7 +26,7 @@ class Outcome(enum.IntEnum):
     EVADER_LOST = 4  # the enemy collided with an NFZ or left the battlefield: not captured, defended
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, slots=True)
 class World:
     """B worlds. Arrays are owned by the world; `step` returns a new World rather than writing into one."""
 
@@ -76,7 +76,9 @@ class World:
         return self.outcome != Outcome.RUNNING
 
     def replace(self, **changes: np.ndarray) -> "World":
-        return dataclasses.replace(self, **changes)
+        fields = {name: getattr(self, name) for name in _FIELDS}
+        fields.update(changes)
+        return World(**fields)
 
     def index(self, rows: np.ndarray | slice | int) -> "World":
         """The worlds at `rows` (kept batched: an int gives B = 1)."""
@@ -102,11 +104,22 @@ class World:
                         for f in dataclasses.fields(World)})
 
 
+_FIELDS = tuple(f.name for f in dataclasses.fields(World))
+
+
 def speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
-    """([A] minimum, [A] maximum) speed in m/s: pursuers first, the enemy last."""
+    """([A] minimum, [A] maximum) speed in m/s: pursuers first, the enemy last (cached on the config, read-only)."""
+    cache = cfg.__dict__.setdefault("_speed_limits_cache", {})  # a frozen config never changes: safe to cache
+    if n_agents not in cache:
+        cache[n_agents] = _speed_limits(cfg, n_agents)
+    return cache[n_agents]
+
+
+def _speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
     lo = np.full(n_agents, cfg.pursuer_speed_min_m_s)
     hi = np.full(n_agents, cfg.pursuer_speed_max_m_s)
     lo[-1], hi[-1] = cfg.evader_speed_min_m_s, cfg.evader_speed_max_m_s
+    lo.flags.writeable = hi.flags.writeable = False
     return lo, hi
 
 

@@ -1,0 +1,103 @@
+"""PettingZoo `ParallelEnv` of the pursuit game: a thin adapter over the batched world with B = 1.
+
+Agents: `pursuer_0` .. `pursuer_{n-1}` (n drawn per episode in [n_pursuers_min, n_pursuers_max]) and `evader_0`.
+`possible_agents` lists every pursuer slot. A pursuer that is lost is terminated and leaves `agents`; when the
+episode ends (capture, breach, the enemy lost) every agent is terminated, and the time limit truncates them.
+
+- Observation: `Box(-inf, inf, (16,), float32)`, the task's observation (`sim.observe`).
+- Action: `Box([-accel_max, -heading_rate_max], [accel_max, heading_rate_max], float32)`: linear acceleration m/s^2
+  and heading rate rad/s (ENU, positive counter-clockwise). Out-of-range actions are clipped; NaN raises.
+- `infos[agent]` holds `outcome` (an `sim.world.Outcome` name) once the episode is over.
+- `render_mode="rgb_array"`: `render()` returns an `[H, W, 3]` uint8 picture of the battlefield.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from sim.config import ScenarioConfig
+from sim.observe import OBS_DIM, observe
+from sim.scenario import sample_worlds
+from sim.step import step
+from sim.world import Outcome, World, agent_names
+
+
+class PursuitParallelEnv(ParallelEnv):
+    metadata = {"name": "swarm_pursuit_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
+
+    def __init__(self, cfg: ScenarioConfig | None = None, render_mode: str | None = None,
+                 n_pursuers: int | None = None):
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.cfg = cfg or ScenarioConfig()
+        self.render_mode = render_mode
+        self.n_pursuers = n_pursuers
+        self.possible_agents = agent_names(self.cfg.n_pursuers_max)
+        self._index = {name: i for i, name in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        self.world: World | None = None
+        self._rng = np.random.default_rng()
+        self._zero_actions = np.zeros((1, len(self.possible_agents), 2))
+        self._obs_space = spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
+        limit = np.array([self.cfg.accel_max_m_s2, self.cfg.heading_rate_max_rad_s], np.float32)
+        self._act_space = spaces.Box(-limit, limit, dtype=np.float32)
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._obs_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return self._act_space
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.world = sample_worlds(self.cfg, self._rng, 1, self.n_pursuers)
+        present = self.world.present[0]
+        self.agents = [name for name, p in zip(self.possible_agents, present) if p]
+        obs = observe(self.world, self.cfg)[0]
+        return ({a: obs[self._index[a]] for a in self.agents}, {a: {} for a in self.agents})
+
+    def step(self, actions: dict[str, np.ndarray]):
+        if self.world is None:
+            raise RuntimeError("call reset() before step()")
+        batch = self._zero_actions.copy()
+        for agent, action in actions.items():
+            if agent not in self._index:
+                raise KeyError(f"unknown agent {agent!r}; agents are {self.agents}")
+            batch[0, self._index[agent]] = action
+        self.world, result = step(self.world, batch, self.cfg)
+        obs = observe(self.world, self.cfg, result.geometry)[0]
+        reward = result.rewards[0]
+        lost = result.lost[0]
+        outcome = Outcome(int(self.world.outcome[0]))
+        ended = outcome not in (Outcome.RUNNING, Outcome.TIMEOUT)
+        truncated = outcome == Outcome.TIMEOUT
+        agents = self.agents
+        observations, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
+        for agent in agents:
+            i = self._index[agent]
+            observations[agent] = obs[i]
+            rewards[agent] = float(reward[i])
+            terms[agent] = bool(ended or lost[i])
+            truncs[agent] = bool(truncated)
+            infos[agent] = {"outcome": outcome.name} if outcome != Outcome.RUNNING else {}
+        self.agents = [a for a in agents if not (terms[a] or truncs[a])]
+        return observations, rewards, terms, truncs, infos
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from sim.render import render_rgb  # matplotlib is only needed for pictures
+        return render_rgb(self.world, self.cfg)
+
+    def close(self):
+        pass
+
+    def state(self) -> np.ndarray:
+        return observe(self.world, self.cfg)[0].reshape(-1)

@@ -1,0 +1,101 @@
+"""A vehicle's parameters: a small, real set served with PARAM_REQUEST_LIST / PARAM_REQUEST_READ / PARAM_SET.
+
+The world's limits (speeds, acceleration, turn rate, time step) come from the scenario and are read-only: they
+are the limits the policy was trained with. A PARAM_SET on a read-only name, or a value outside a parameter's
+range, is refused: the vehicle answers with the unchanged PARAM_VALUE, as ArduPilot does.
+Integer parameters travel as the float of their value (ArduPilot's encoding) with an INT param_type.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sim.config import ScenarioConfig
+from sim.sitl.wire import mavlink
+
+
+@dataclass
+class Param:
+    name: str            # at most 16 characters
+    value: float
+    is_int: bool
+    writable: bool
+    lo: float
+    hi: float
+    doc: str
+
+    @property
+    def param_type(self) -> int:
+        return mavlink.MAV_PARAM_TYPE_INT32 if self.is_int else mavlink.MAV_PARAM_TYPE_REAL32
+
+
+GUID_TIMEOUT_DEFAULT_S = 3.0   # ArduPilot's GUID_TIMEOUT default
+ADSB_RATE_DEFAULT_HZ = 2.0     # project choice
+
+
+def default_params(cfg: ScenarioConfig, sysid: int, n_fence: int = 0, n_rally: int = 0,
+                   pa_radius_m: float = 0.0) -> list[Param]:
+    """The parameter list of one vehicle, in PARAM_VALUE index order."""
+    return [
+        Param("SYSID_THISMAV", sysid, True, False, 1, 255, "this vehicle's MAVLink system id"),
+        Param("GUID_TIMEOUT", GUID_TIMEOUT_DEFAULT_S, False, True, 0.1, 60.0,
+              "s without a GUIDED setpoint before the vehicle holds (ArduPilot GUID_TIMEOUT)"),
+        Param("ADSB_RATE", ADSB_RATE_DEFAULT_HZ, False, True, 0.0, 50.0,
+              "Hz of ADSB_VEHICLE reports of the enemy on every link (0: only when requested)"),
+        Param("SIM_DT", cfg.dt_s, False, False, 0.0, 1e9, "s per world step"),
+        Param("SIM_SPD_MIN", cfg.pursuer_speed_min_m_s, False, False, 0.0, 1e9, "m/s minimum flying speed"),
+        Param("SIM_SPD_MAX", cfg.pursuer_speed_max_m_s, False, False, 0.0, 1e9, "m/s maximum speed"),
+        Param("SIM_ACC_MAX", cfg.accel_max_m_s2, False, False, 0.0, 1e9, "m/s^2 linear acceleration limit"),
+        Param("SIM_YAWRATE_MAX", cfg.heading_rate_max_rad_s, False, False, 0.0, 1e9, "rad/s turn-rate limit"),
+        Param("FENCE_TOTAL", n_fence, True, False, 0, 1e9, "fence items (NFZ exclusion circles)"),
+        Param("RALLY_TOTAL", n_rally, True, False, 0, 1e9, "rally points (the protected asset)"),
+        Param("SIM_PA_RADIUS", pa_radius_m, False, False, 0.0, 1e9, "m radius of the protected asset (rally point 0)"),
+    ]
+
+
+class ParamTable:
+    """Parameters by name and index."""
+
+    def __init__(self, params: list[Param]):
+        self._params = list(params)
+        self._by_name = {p.name: p for p in self._params}
+        if len(self._by_name) != len(self._params) or any(len(p.name) > 16 for p in self._params):
+            raise ValueError("parameter names must be unique and at most 16 characters")
+
+    def __len__(self) -> int:
+        return len(self._params)
+
+    def __iter__(self):
+        return iter(self._params)
+
+    def get(self, name: str) -> float:
+        return self._by_name[name].value
+
+    def find(self, name: str | None = None, index: int = -1) -> tuple[int, Param] | None:
+        """(index, param) by name, or by index when index >= 0; None if there is none."""
+        if index >= 0:
+            return (index, self._params[index]) if index < len(self._params) else None
+        param = self._by_name.get(name or "")
+        return None if param is None else (self._params.index(param), param)
+
+    def set(self, name: str, value: float) -> tuple[int, Param] | str:
+        """Set a writable parameter; returns (index, param), or a reason string when refused."""
+        found = self.find(name)
+        if found is None:
+            return f"unknown parameter {name!r}"
+        _, param = found
+        if not param.writable:
+            return f"{name} is read-only"
+        if not math.isfinite(value) or not param.lo <= value <= param.hi:
+            return f"{name} = {value!r} outside [{param.lo}, {param.hi}]"
+        param.value = float(round(value)) if param.is_int else float(value)
+        return found
+
+    def update(self, name: str, value: float) -> None:
+        """Change a value from the simulator side (read-only ones included), e.g. per episode."""
+        self._by_name[name].value = float(value)
+
+    def value_message(self, index: int, param: Param) -> mavlink.MAVLink_param_value_message:
+        return mavlink.MAVLink_param_value_message(
+            param.name.encode("ascii"), float(param.value), param.param_type, len(self._params), index)
