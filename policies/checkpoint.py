@@ -1,0 +1,126 @@
+"""Checkpoint files: weights plus everything needed to trust and reuse them.
+
+File layout: the line `SWARM-CHECKPOINT 1`, then the SHA-256 (hex) of the payload, then the payload (a
+`torch.save` of a dict of tensors and plain values, read back with `weights_only=True`). A truncated or
+altered file fails the hash check with a clear `CheckpointError`.
+
+Every payload holds `kind` ("actor" or "train_state"), the `obs_spec` (`sim.observe.observation_spec`) and the
+`scenario` it was trained with. Loading against a scenario whose observation spec differs is refused, naming
+the fields that differ.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import torch
+
+from sim.config import ScenarioConfig
+from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
+from sim.world import World
+from policies.networks import Actor
+
+MAGIC = b"SWARM-CHECKPOINT 1\n"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file is missing, corrupt, of the wrong kind, or incompatible with the scenario."""
+
+
+def save(path: str | Path, payload: dict[str, Any]) -> Path:
+    """Write `payload` atomically (temporary file, then rename) with its hash."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    body = buf.getvalue()
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as f:
+        f.write(MAGIC + hashlib.sha256(body).hexdigest().encode() + b"\n" + body)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load(path: str | Path, kind: str | None = None) -> dict[str, Any]:
+    """Read and verify a checkpoint; `kind` checks the payload's kind."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as err:
+        raise CheckpointError(f"{path}: cannot read checkpoint ({err.strerror})") from None
+    if not data.startswith(MAGIC):
+        raise CheckpointError(f"{path}: not a swarm checkpoint (missing the '{MAGIC.decode().strip()}' header)")
+    digest, sep, body = data[len(MAGIC):].partition(b"\n")
+    if not sep or len(digest) != 64:
+        raise CheckpointError(f"{path}: checkpoint header is truncated")
+    if hashlib.sha256(body).hexdigest().encode() != digest:
+        raise CheckpointError(f"{path}: checkpoint is corrupt or truncated (SHA-256 of the contents does not "
+                              f"match the header; {len(body)} bytes of payload)")
+    try:
+        payload = torch.load(io.BytesIO(body), weights_only=True)
+    except Exception as err:  # noqa: BLE001 - any unpickling failure means a bad file
+        raise CheckpointError(f"{path}: checkpoint payload cannot be read ({err})") from None
+    if kind is not None and payload.get("kind") != kind:
+        raise CheckpointError(f"{path}: a '{payload.get('kind')}' checkpoint, expected '{kind}'")
+    return payload
+
+
+def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
+    """Refuse a checkpoint whose observation spec differs from the one `cfg` gives."""
+    current = observation_spec(cfg)
+    diffs = [f"{key}: checkpoint {stored.get(key)!r}, scenario {current[key]!r}"
+             for key in sorted(set(current) | set(stored)) if stored.get(key) != current.get(key)]
+    if diffs:
+        raise CheckpointError(f"{where}: trained on an incompatible observation spec; "
+                              + "; ".join(diffs))
+
+
+def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None) -> dict:
+    return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
+            "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
+            "meta": meta or {}}
+
+
+def load_actor(path: str | Path, cfg: ScenarioConfig) -> tuple[Actor, dict]:
+    """The actor of an actor checkpoint (checked against `cfg`), and the payload."""
+    payload = load(path, kind="actor")
+    check_spec(payload["obs_spec"], cfg, str(path))
+    actor = Actor(int(payload["obs_dim"]), int(payload["action_dim"]))
+    actor.load_state_dict(payload["actor"])
+    actor.requires_grad_(False).eval()
+    return actor, payload
+
+
+def action_scale(cfg: ScenarioConfig) -> np.ndarray:
+    """[2] multipliers from tanh units to (accel m/s^2, heading rate rad/s)."""
+    return np.array([cfg.accel_max_m_s2, cfg.heading_rate_max_rad_s])
+
+
+class ActorPolicy:
+    """Deterministic policy `fn(world, cfg) -> [B, A, 2]` from an actor: observe, run the actor on every agent's
+    observation, scale tanh outputs to the action limits. The caller keeps the rows of its side."""
+
+    def __init__(self, actor: Actor, role: str = "pursuer"):
+        self.actor, self.role = actor, role
+
+    def __call__(self, world: World, cfg: ScenarioConfig) -> np.ndarray:
+        obs = observe(world, cfg)
+        with torch.no_grad():
+            out = self.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
+        return out * action_scale(cfg)
+
+
+def load_actor_policy(path: str | Path, cfg: ScenarioConfig) -> Callable[[World, ScenarioConfig], np.ndarray]:
+    """A policy callable from an actor checkpoint; raises `CheckpointError` if it does not fit `cfg`."""
+    actor, payload = load_actor(path, cfg)
+    if actor.obs_dim != OBS_DIM or actor.action_dim != ACTION_DIM:
+        raise CheckpointError(f"{path}: actor is {actor.obs_dim} -> {actor.action_dim}, "
+                              f"the scenario needs {OBS_DIM} -> {ACTION_DIM}")
+    return ActorPolicy(actor, str(payload.get("role", "pursuer")))

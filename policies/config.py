@@ -1,0 +1,120 @@
+"""The typed training configuration: `TrainConfig` holds `TD3Config` and `EvoConfig`; unknown keys are errors.
+
+A training config file is TOML with optional tables `[train]`, `[td3]`, `[evo]` and `[scenario]` (scenario keys
+override `sim.config.ScenarioConfig` defaults for training only). `algo` presets the GA flags: `ga-td3` is
+GM-TD3 with both the MMD term and the stable mutation switched off; `td3` has no population.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sim.config import ConfigError, ScenarioConfig
+from policies.evolution import EvoConfig
+from policies.td3 import TD3Config
+
+ALGOS = ("td3", "ga-td3", "gm-td3")
+
+
+def _h(default: Any, doc: str) -> Any:
+    return field(default=default, metadata={"doc": doc})
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    algo: str = _h("gm-td3", "td3 | ga-td3 | gm-td3")
+    episodes: int = _h(3000, "training episodes (all worlds of all individuals count; the paper: 3000)")
+    seed: int = _h(0, "root seed; every generator is split from it")
+    worlds_per_individual: int = _h(4, "M: episodes flown per individual per generation (in one batched world)")
+    td3_worlds: int = _h(4, "episodes flown per generation by the TD3 actor (with exploration noise); "
+                            "td3 alone flies (population_size + 1) * worlds_per_individual so budgets match")
+    grad_steps_per_generation: int = _h(400, "TD3 gradient steps per generation (pursuer and, if trained, enemy)")
+    warmup_transitions: int = _h(2000, "pursuer transitions in the buffer before gradient steps start")
+    replay_capacity: int = _h(300_000, "shared replay buffer R (pursuer transitions); the enemy's is a third")
+    sync_period: int = _h(1, "generations between TD3-actor injections into the population (if better than the worst)")
+    checkpoint_every: int = _h(5, "generations between resumable checkpoints")
+    evader: str = _h("td3", "td3 (co-trained, as in the paper) | scripted | PATH of a frozen enemy actor checkpoint")
+    validation_episodes: int = _h(200, "episodes (validation seed) that choose the shipped actor among the elite and the TD3 actor")
+    validation_seed: int = _h(10_000, "seed of the validation episodes (held out from training and from test seeds)")
+    torch_threads: int = _h(1, "torch intra-op threads (1 measured fastest on 2 shared cores)")
+    td3: TD3Config = field(default_factory=TD3Config)
+    evo: EvoConfig = field(default_factory=EvoConfig)
+    scenario: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ConfigError(f"algo = {self.algo!r}: expected one of {', '.join(ALGOS)}")
+        for name in ("episodes", "worlds_per_individual", "td3_worlds", "sync_period", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"{name} = {getattr(self, name)}: must be at least 1")
+        if self.algo != "td3" and self.evo.population_size < 2:
+            raise ConfigError(f"evo.population_size = {self.evo.population_size}: {self.algo} needs at least 2")
+        self.scenario_config()  # validates the overrides
+
+    @property
+    def population_size(self) -> int:
+        return 0 if self.algo == "td3" else self.evo.population_size
+
+    def scenario_config(self) -> ScenarioConfig:
+        return ScenarioConfig.from_dict({**ScenarioConfig().to_dict(), **self.scenario}, where="scenario overrides")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict, where: str = "train config") -> "TrainConfig":
+        data = dict(data)
+        td3 = _typed(TD3Config, data.pop("td3", {}), f"{where} [td3]")
+        evo = _typed(EvoConfig, data.pop("evo", {}), f"{where} [evo]")
+        scenario = data.pop("scenario", {})
+        if not isinstance(scenario, dict):
+            raise ConfigError(f"{where} [scenario]: expected a table")
+        base = _typed(cls, data, where, skip=("td3", "evo", "scenario"))
+        return dataclasses.replace(base, td3=td3, evo=evo, scenario=dict(scenario))
+
+    @classmethod
+    def load(cls, path: str | Path) -> "TrainConfig":
+        path = Path(path)
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as err:
+            raise ConfigError(f"{path}: cannot read ({err.strerror})") from None
+        except tomllib.TOMLDecodeError as err:
+            raise ConfigError(f"{path}: not valid TOML ({err})") from None
+        unknown = set(data) - {"train", "td3", "evo", "scenario"}
+        if unknown:
+            raise ConfigError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; known: train, td3, evo, scenario")
+        merged = {**data.get("train", {}), "td3": data.get("td3", {}), "evo": data.get("evo", {}),
+                  "scenario": data.get("scenario", {})}
+        return cls.from_dict(merged, where=str(path))
+
+
+def algo_preset(cfg: TrainConfig) -> TrainConfig:
+    """Apply `algo` to the GA flags: ga-td3 switches off MMD and the stable mutation; gm-td3 switches both on."""
+    if cfg.algo == "ga-td3":
+        return dataclasses.replace(cfg, evo=dataclasses.replace(cfg.evo, mmd=False, stable_mutation=False))
+    return cfg
+
+
+def _typed(kind: type, data: dict, where: str, skip: tuple[str, ...] = ()) -> Any:
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a table of keys")
+    fields = {f.name: f for f in dataclasses.fields(kind) if f.name not in skip}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(unknown)}; known keys: {', '.join(sorted(fields))}")
+    for name, value in data.items():
+        default = fields[name].default
+        if default is dataclasses.MISSING:
+            continue
+        ok = (isinstance(value, bool) if isinstance(default, bool)
+              else isinstance(value, (int, float)) and not isinstance(value, bool) if isinstance(default, float)
+              else isinstance(value, int) and not isinstance(value, bool) if isinstance(default, int)
+              else isinstance(value, type(default)))
+        if not ok:
+            raise ConfigError(f"{where}: {name} = {value!r}: expected {type(default).__name__}")
+    return kind(**{k: (float(v) if isinstance(fields[k].default, float) else v) for k, v in data.items()})

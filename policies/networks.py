@@ -1,0 +1,136 @@
+"""Actor and twin critics (paper sec. 3, layers 64-128-256-128), and the population as stacked flat weights.
+
+Dimensions come from the observation spec (`obs_dim`, `action_dim`), never from an env object. Every
+population member has the same layout as `Actor`, so a population is one tensor `[K, P]` of flat parameter
+vectors; `stacked_actor_forward` runs all K actors at once with batched matmuls (one `baddbmm` per layer).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+HIDDEN = (64, 128, 256, 128)  # paper sec. 3 (the paper prints 258 for the critic: a typo for 256)
+
+
+def _mlp(in_dim: int, hidden: tuple[int, ...], out_dim: int) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    last = in_dim
+    for width in hidden:
+        layers += [nn.Linear(last, width), nn.ReLU()]
+        last = width
+    layers.append(nn.Linear(last, out_dim))
+    return nn.Sequential(*layers)
+
+
+def init_module_(module: nn.Module, generator: torch.Generator) -> None:
+    """PyTorch's default Linear init (Kaiming-uniform weights, fan-in bias), drawn from `generator`."""
+    for layer in module.modules():
+        if isinstance(layer, nn.Linear):
+            nn.init.kaiming_uniform_(layer.weight, a=5 ** 0.5, generator=generator)
+            bound = 1.0 / layer.in_features ** 0.5
+            nn.init.uniform_(layer.bias, -bound, bound, generator=generator)
+
+
+class Actor(nn.Module):
+    """Deterministic policy mu(s): obs [..., obs_dim] -> tanh action [..., action_dim] in [-1, 1]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, generator: torch.Generator | None = None):
+        super().__init__()
+        self.obs_dim, self.action_dim = obs_dim, action_dim
+        self.net = _mlp(obs_dim, HIDDEN, action_dim)
+        if generator is not None:
+            init_module_(self, generator)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.net(obs))
+
+
+class TwinCritic(nn.Module):
+    """Two independent Q(s, a) networks (TD3's clipped double Q): returns (q1, q2), each [...]."""
+
+    def __init__(self, obs_dim: int, action_dim: int, generator: torch.Generator | None = None):
+        super().__init__()
+        self.q1 = _mlp(obs_dim + action_dim, HIDDEN, 1)
+        self.q2 = _mlp(obs_dim + action_dim, HIDDEN, 1)
+        if generator is not None:
+            init_module_(self, generator)
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        x = torch.cat([obs, action], dim=-1)
+        return self.q1(x).squeeze(-1), self.q2(x).squeeze(-1)
+
+    def q1_value(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.q1(torch.cat([obs, action], dim=-1)).squeeze(-1)
+
+
+@dataclass(frozen=True)
+class ActorLayout:
+    """Where each layer's weight [out, in] and bias [out] sit in a flat actor parameter vector."""
+
+    obs_dim: int
+    action_dim: int
+
+    @property
+    def sizes(self) -> list[tuple[int, int]]:
+        """(in, out) per linear layer."""
+        dims = [self.obs_dim, *HIDDEN, self.action_dim]
+        return list(zip(dims[:-1], dims[1:]))
+
+    @property
+    def n_params(self) -> int:
+        return sum(i * o + o for i, o in self.sizes)
+
+    def slices(self) -> list[tuple[slice, slice]]:
+        """(weight slice, bias slice) per layer, in `parameters_to_vector(Actor.parameters())` order."""
+        out, offset = [], 0
+        for i, o in self.sizes:
+            w = slice(offset, offset + i * o)
+            b = slice(w.stop, w.stop + o)
+            out.append((w, b))
+            offset = b.stop
+        return out
+
+    def neuron_ids(self) -> torch.Tensor:
+        """[P] int64: a global id of the output neuron each parameter feeds (for neuron-wise crossover)."""
+        ids = torch.empty(self.n_params, dtype=torch.int64)
+        base = 0
+        for (w, b), (i, o) in zip(self.slices(), self.sizes):
+            ids[w] = (base + torch.arange(o)).repeat_interleave(i)
+            ids[b] = base + torch.arange(o)
+            base += o
+        return ids
+
+    @property
+    def n_neurons(self) -> int:
+        return sum(o for _, o in self.sizes)
+
+
+def actor_to_flat(actor: Actor) -> torch.Tensor:
+    """[P] copy of the actor's parameters."""
+    return torch.nn.utils.parameters_to_vector(actor.parameters()).detach().clone()
+
+
+def flat_to_actor_(flat: torch.Tensor, actor: Actor) -> Actor:
+    """Write a [P] vector into the actor's parameters (in place); returns the actor."""
+    with torch.no_grad():
+        torch.nn.utils.vector_to_parameters(flat.detach().clone(), actor.parameters())
+    return actor
+
+
+def stacked_actor_forward(flat: torch.Tensor, obs: torch.Tensor, layout: ActorLayout) -> torch.Tensor:
+    """K actors at once: flat [K, P], obs [K, N, obs_dim] -> tanh actions [K, N, action_dim].
+
+    Equal to running `Actor` k on obs[k] for every k; differentiable with respect to `flat`.
+    """
+    k = flat.shape[0]
+    x = obs
+    last = len(layout.sizes) - 1
+    for n, ((ws, bs), (i, o)) in enumerate(zip(layout.slices(), layout.sizes)):
+        weight = flat[:, ws].reshape(k, o, i)
+        bias = flat[:, bs].unsqueeze(1)
+        x = torch.baddbmm(bias, x, weight.transpose(1, 2))
+        x = torch.tanh(x) if n == last else torch.relu(x)
+    return x

@@ -1,0 +1,419 @@
+"""The training loop shared by TD3, GA-TD3 and GM-TD3 (paper Algorithm 1), on one batched world per generation.
+
+One generation:
+1. Roll out: every individual of the population flies `worlds_per_individual` episodes and the TD3 actor flies
+   `td3_worlds` (with exploration noise), all in one `BatchedPursuitEnv` (auto-reset off, every world runs to its
+   end). The population runs as stacked weights (`stacked_actor_forward`). Pursuers share one actor per
+   individual (parameter sharing); every alive pursuer's transition goes into the shared replay buffer R, the
+   enemy's into its own. Fitness = mean episode return of the team (mean over its pursuers).
+2. TD3: `grad_steps_per_generation` updates of the pursuer learner (and of the enemy, if co-trained).
+3. Every `sync_period` generations the TD3 actor replaces the worst individual if its fitness is higher.
+4. GA (`policies.evolution.evolve`): elite kept, crossover and mutation on the top half; with MMD the bottom half
+   is trained by gradient on eq. 10 against the elite.
+Everything random comes from generators split from `seed`; a resumable checkpoint holds them all, so a resumed run
+equals an uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from sim.config import ScenarioConfig
+from sim.env import BatchedPursuitEnv
+from sim.evaluate import evaluate
+from sim.observe import ACTION_DIM, OBS_DIM, observation_spec
+from sim.world import Outcome
+from policies import checkpoint as ckpt
+from policies import scripted
+from policies.config import TrainConfig, algo_preset
+from policies.evolution import evolve
+from policies.mmd import mmd2
+from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
+from policies.replay import GeneticMemory, ReplayBuffer
+from policies.td3 import TD3Agent, td3_update
+
+STATE_FILE = "state.ckpt"
+METRICS_FILE = "metrics.jsonl"
+
+
+@dataclass
+class Streams:
+    """Every generator of a run, split from one root seed."""
+
+    env: np.random.Generator       # seeds of each generation's worlds
+    explore: np.random.Generator   # exploration noise
+    replay: np.random.Generator    # buffer sampling (TD3 and MMD)
+    ga: np.random.Generator        # selection, genetic-memory sampling
+    torch_init: torch.Generator
+    torch_td3: torch.Generator
+    torch_enemy: torch.Generator
+    torch_ga: torch.Generator
+
+    @classmethod
+    def from_seed(cls, seed: int) -> "Streams":
+        kids = np.random.SeedSequence(seed).spawn(8)
+        np_gens = [np.random.default_rng(k) for k in kids[:4]]
+        torch_gens = [torch.Generator().manual_seed(int(k.generate_state(1, np.uint64)[0] >> 1)) for k in kids[4:]]
+        return cls(*np_gens, *torch_gens)
+
+    def state_dict(self) -> dict:
+        out = {}
+        for f in dataclasses.fields(self):
+            g = getattr(self, f.name)
+            out[f.name] = json.dumps(g.bit_generator.state) if isinstance(g, np.random.Generator) else g.get_state()
+        return out
+
+    def load_state_dict(self, state: dict) -> None:
+        for f in dataclasses.fields(self):
+            g = getattr(self, f.name)
+            if isinstance(g, np.random.Generator):
+                g.bit_generator.state = json.loads(state[f.name])
+            else:
+                g.set_state(state[f.name])
+
+
+def evader_policy(spec: str, cfg: ScenarioConfig) -> Callable | None:
+    """None for a co-trained (TD3) enemy, else the frozen enemy's policy callable."""
+    if spec == "td3":
+        return None
+    if spec == "scripted":
+        return scripted.evader
+    return ckpt.load_actor_policy(spec, cfg)
+
+
+class Trainer:
+    """State of one training run; `run_generation` advances it; `state_dict` makes it resumable."""
+
+    def __init__(self, cfg: TrainConfig):
+        self.cfg = cfg = algo_preset(cfg)
+        self.scenario = cfg.scenario_config()
+        self.layout = ActorLayout(OBS_DIM, ACTION_DIM)
+        self.rng = Streams.from_seed(cfg.seed)
+        self.pursuer = TD3Agent(OBS_DIM, ACTION_DIM, cfg.td3, self.rng.torch_td3)
+        init = self.rng.torch_init
+        self.pursuer.actor.load_state_dict(Actor(OBS_DIM, ACTION_DIM, init).state_dict())
+        self.pursuer.actor_target.load_state_dict(self.pursuer.actor.state_dict())
+        k = cfg.population_size
+        self.pop = (torch.stack([actor_to_flat(Actor(OBS_DIM, ACTION_DIM, init)) for _ in range(k)])
+                    if k else torch.zeros(0, self.layout.n_params))
+        self.memory = GeneticMemory(max(k, 1), cfg.evo.memory_capacity, OBS_DIM)
+        self.replay = ReplayBuffer(cfg.replay_capacity, OBS_DIM, ACTION_DIM)
+        self.frozen_evader = evader_policy(cfg.evader, self.scenario)
+        self.enemy = None
+        self.enemy_replay = None
+        if self.frozen_evader is None:
+            self.enemy = TD3Agent(OBS_DIM, ACTION_DIM, cfg.td3, self.rng.torch_enemy)
+            self.enemy_replay = ReplayBuffer(max(cfg.replay_capacity // 3, 1), OBS_DIM, ACTION_DIM)
+        self.generation = 0
+        self.episodes_done = 0
+        self.env_steps = 0      # world-steps simulated
+        self.grad_steps = 0
+        self.fitness = np.zeros(k)
+        self.scale = ckpt.action_scale(self.scenario)
+
+    # -- rollout -------------------------------------------------------------------------------
+    def _groups(self) -> tuple[int, int]:
+        """(actor groups, worlds per group): the population then the TD3 actor."""
+        cfg = self.cfg
+        if cfg.algo == "td3":
+            return 1, (cfg.evo.population_size + 1) * cfg.worlds_per_individual
+        return self.pop.shape[0] + 1, cfg.worlds_per_individual
+
+    def rollout(self) -> dict:
+        cfg, sc = self.cfg, self.scenario
+        n_groups, per = self._groups()
+        td3_worlds = per if cfg.algo == "td3" else cfg.td3_worlds
+        sizes = [per] * (n_groups - 1) + [td3_worlds]
+        group = np.repeat(np.arange(n_groups), sizes)                      # [B] actor group of each world
+        B, U = len(group), sc.n_pursuers_max
+        env = BatchedPursuitEnv(sc, B, auto_reset=False)
+        obs = env.reset(seed=int(self.rng.env.integers(2 ** 63)))
+        flats = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
+        noisy_world = group == n_groups - 1
+        ret = np.zeros(B)
+        n_present = np.maximum(env.world.n_pursuers, 1)
+        steps, p_buf, e_buf = 0, [], []
+        mem_obs, mem_group = [], []
+        while True:
+            act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
+            act[:, :U] = self._pursuer_actions(flats, obs[:, :U], sizes)
+            noise = self.rng.explore.standard_normal((B, U + 1, ACTION_DIM)).astype(np.float32)
+            act[:, :U] += noisy_world[:, None, None] * cfg.td3.exploration_noise * noise[:, :U]
+            act[:, U] = self._evader_actions(env, obs[:, U], noise[:, U])
+            np.clip(act, -1.0, 1.0, out=act)
+            nxt, rew, term, trunc, info = env.step(act.astype(np.float64) * self.scale)
+            acting = info["acting"]
+            m = acting[:, :U]
+            p_buf.append((obs[:, :U][m], act[:, :U][m], rew[:, :U][m], nxt[:, :U][m], term[:, :U][m]))
+            mem_obs.append(obs[:, :U][m])
+            mem_group.append(np.broadcast_to(group[:, None], m.shape)[m])
+            if self.enemy is not None:
+                me = acting[:, U]
+                e_buf.append((obs[me, U], act[me, U], rew[me, U], nxt[me, U], term[me, U]))
+            ret += rew[:, :U].sum(axis=1) / n_present
+            self.env_steps += int(acting[:, U].sum())
+            steps += 1
+            obs = nxt
+            if info["done"].all():
+                break
+        outcome = env.world.outcome.copy()
+        self._store(p_buf, self.replay)
+        if self.enemy is not None:
+            self._store(e_buf, self.enemy_replay)
+        if self.pop.shape[0]:
+            all_obs, all_group = np.concatenate(mem_obs), np.concatenate(mem_group)
+            for k in range(self.pop.shape[0]):
+                self.memory.add(k, all_obs[all_group == k])
+        self.episodes_done += B
+        fit = np.array([ret[group == g].mean() for g in range(n_groups)])
+        captured = outcome == Outcome.CAPTURED
+        return {"fitness": fit, "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
+                "defended": float((outcome != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
+
+    def _pursuer_actions(self, flats: torch.Tensor, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
+        """[B, U, 2] tanh actions, every group's worlds through its own actor (stacked weights)."""
+        B, U, D = obs.shape
+        per = sizes[0]
+        with torch.no_grad():
+            if all(s == per for s in sizes):
+                x = torch.from_numpy(obs).reshape(len(sizes), per * U, D)
+                return stacked_actor_forward(flats, x, self.layout).reshape(B, U, -1).numpy()
+            head = sum(sizes[:-1])
+            out = np.empty((B, U, ACTION_DIM), np.float32)
+            if head:
+                x = torch.from_numpy(obs[:head]).reshape(len(sizes) - 1, per * U, D)
+                out[:head] = stacked_actor_forward(flats[:-1], x, self.layout).reshape(head, U, -1).numpy()
+            out[head:] = self.pursuer.actor(torch.from_numpy(obs[head:])).numpy()
+            return out
+
+    def _evader_actions(self, env: BatchedPursuitEnv, obs: np.ndarray, noise: np.ndarray) -> np.ndarray:
+        if self.enemy is None:
+            return (self.frozen_evader(env.world.read_only(), self.scenario)[:, -1] / self.scale).astype(np.float32)
+        with torch.no_grad():
+            a = self.enemy.actor(torch.from_numpy(obs)).numpy()
+        return a + self.cfg.td3.exploration_noise * noise
+
+    @staticmethod
+    def _store(parts: list, buffer: ReplayBuffer) -> None:
+        if parts:
+            o, a, r, n, d = (np.concatenate(x) for x in zip(*parts))
+            buffer.add(o, a, r.astype(np.float32), n, d.astype(np.float32))
+
+    # -- learning ------------------------------------------------------------------------------
+    def train_td3(self) -> dict:
+        cfg = self.cfg
+        metrics: dict[str, float] = {}
+        if len(self.replay) < max(cfg.warmup_transitions, cfg.td3.batch_size):
+            return metrics
+        for _ in range(cfg.grad_steps_per_generation):
+            m = td3_update(self.pursuer, self.replay.sample(self.rng.replay, cfg.td3.batch_size))
+            if self.enemy is not None and len(self.enemy_replay) >= cfg.td3.batch_size:
+                e = td3_update(self.enemy, self.enemy_replay.sample(self.rng.replay, cfg.td3.batch_size))
+                m.update({f"enemy_{k}": v for k, v in e.items()})
+            metrics.update(m)
+        self.grad_steps += cfg.grad_steps_per_generation
+        return metrics
+
+    def mmd_train(self, rows: np.ndarray) -> float | None:
+        """Gradient steps on eq. 10 for `rows` of the population: maximise Q_1(s, pi(s)) / mean|Q_1| + beta MMD^2
+        (elite, pi). The Q term is scaled by its batch mean magnitude (not in the paper) so beta is scale free."""
+        evo = self.cfg.evo
+        if len(rows) == 0 or len(self.replay) < evo.mmd_batch_size:
+            return None
+        theta = self.pop[torch.from_numpy(rows)].clone().requires_grad_(True)
+        opt = torch.optim.Adam([theta], lr=self.cfg.td3.lr_actor)
+        elite = self.pop[:1]
+        critic = self.pursuer.critic.requires_grad_(False)
+        n = len(rows)
+        total = 0.0
+        for _ in range(evo.mmd_steps):
+            s = self.replay.sample_obs(self.rng.replay, evo.mmd_batch_size)
+            states = s.expand(n, -1, -1)
+            actions = stacked_actor_forward(theta, states, self.layout)                  # [n, N, 2]
+            with torch.no_grad():
+                elite_actions = stacked_actor_forward(elite, s[None], self.layout).expand(n, -1, -1)
+            q = critic.q1_value(states, actions)                                          # [n, N]
+            q_term = q.mean(1) / q.detach().abs().mean(1).clamp_min(1e-6)
+            diversity = mmd2(elite_actions, actions, evo.mmd_kernel_sigma)
+            loss = -(q_term + evo.mmd_beta * diversity).sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            total = float(diversity.mean().detach())
+        critic.requires_grad_(True)
+        self.pop[torch.from_numpy(rows)] = theta.detach()
+        return total
+
+    def run_generation(self) -> dict:
+        t0 = time.perf_counter()
+        roll = self.rollout()
+        t1 = time.perf_counter()
+        metrics = self.train_td3()
+        k = self.pop.shape[0]
+        fit_pop, fit_td3 = roll["fitness"][:k], float(roll["fitness"][-1])
+        record = {"generation": self.generation + 1, "episodes": self.episodes_done, "env_steps": self.env_steps,
+                  "grad_steps": self.grad_steps, "charts/fitness_td3": fit_td3,
+                  "charts/success_td3": float(roll["captured"][-1]), "charts/defended": roll["defended"],
+                  "charts/steps": roll["steps"]}
+        if k:
+            captured = roll["captured"][:k].copy()
+            injected = False
+            if (self.generation + 1) % self.cfg.sync_period == 0 and fit_td3 > fit_pop.min():
+                worst = int(np.argmin(fit_pop))
+                self.pop[worst] = actor_to_flat(self.pursuer.actor)
+                fit_pop = fit_pop.copy()
+                fit_pop[worst] = fit_td3
+                captured[worst] = roll["captured"][-1]
+                injected = True
+            best = int(np.argmax(fit_pop))
+            record.update({"charts/fitness_best": float(fit_pop.max()), "charts/fitness_mean": float(fit_pop.mean()),
+                           "charts/success_best": float(captured[best]),
+                           "charts/success_pop": float(roll["captured"][:k].mean()), "charts/injected": injected})
+            self.pop, grad_rows = evolve(self.pop, fit_pop, self.cfg.evo, self.layout, self.memory, self.rng.ga,
+                                         self.rng.torch_ga)
+            self.fitness = np.sort(fit_pop)[::-1].copy()
+            mmd = self.mmd_train(grad_rows)
+            if mmd is not None:
+                record["losses/mmd2"] = mmd
+        t2 = time.perf_counter()
+        self.generation += 1
+        record.update(metrics)
+        record.update({"time/rollout_s": t1 - t0, "time/learn_s": t2 - t1,
+                       "charts/env_steps_per_s": roll["worlds"] and (roll["steps"] * roll["worlds"]) / max(t1 - t0, 1e-9),
+                       "charts/grad_steps_per_s": (self.cfg.grad_steps_per_generation * (2 if self.enemy else 1))
+                       / max(t2 - t1, 1e-9) if metrics else 0.0})
+        return record
+
+    @property
+    def finished(self) -> bool:
+        return self.episodes_done >= self.cfg.episodes
+
+    # -- the result ------------------------------------------------------------------------------
+    def elite_actor(self) -> Actor:
+        actor = Actor(OBS_DIM, ACTION_DIM)
+        return flat_to_actor_(self.pop[0], actor) if self.pop.shape[0] else self.pursuer.actor
+
+    def candidates(self) -> dict[str, Actor]:
+        out = {"td3": self.pursuer.actor}
+        if self.pop.shape[0]:
+            out["elite"] = self.elite_actor()
+        return out
+
+    def validation_evader(self) -> Callable:
+        if self.enemy is None:
+            return self.frozen_evader
+        return ckpt.ActorPolicy(self.enemy.actor, "evader")
+
+    def choose_champion(self) -> tuple[str, Actor, dict]:
+        """The candidate with the best capture rate on validation episodes (seed `validation_seed`)."""
+        cfg = self.cfg
+        scores = {}
+        for name, actor in self.candidates().items():
+            rep = evaluate(self.scenario, ckpt.ActorPolicy(actor), self.validation_evader(),
+                           cfg.validation_episodes, cfg.validation_seed)
+            scores[name] = {"success": float(rep.success.rate), "defended": float(rep.defended.rate)}
+        best = max(scores, key=lambda n: (scores[n]["success"], scores[n]["defended"]))
+        return best, self.candidates()[best], scores
+
+    # -- checkpoints -----------------------------------------------------------------------------
+    def state_dict(self) -> dict:
+        return {
+            "kind": "train_state", "config": self.cfg.to_dict(), "obs_spec": observation_spec(self.scenario),
+            "scenario": self.scenario.to_dict(), "generation": self.generation, "episodes_done": self.episodes_done,
+            "env_steps": self.env_steps, "grad_steps": self.grad_steps, "pop": self.pop.clone(),
+            "fitness": torch.from_numpy(self.fitness.copy()), "pursuer": self.pursuer.state_dict(),
+            "enemy": self.enemy.state_dict() if self.enemy else None, "replay": self.replay.state_dict(),
+            "enemy_replay": self.enemy_replay.state_dict() if self.enemy_replay else None,
+            "memory": self.memory.state_dict(), "rng": self.rng.state_dict(),
+        }
+
+    def load_state_dict(self, state: dict, where: str = "checkpoint") -> None:
+        if state["config"] != self.cfg.to_dict():
+            diff = [k for k in state["config"] if state["config"][k] != self.cfg.to_dict().get(k)]
+            raise ckpt.CheckpointError(f"{where}: the run was started with a different config "
+                                       f"(differs in: {', '.join(diff)}); resume without changing options")
+        ckpt.check_spec(state["obs_spec"], self.scenario, where)
+        self.generation, self.episodes_done = int(state["generation"]), int(state["episodes_done"])
+        self.env_steps, self.grad_steps = int(state["env_steps"]), int(state["grad_steps"])
+        self.pop = state["pop"].clone()
+        self.fitness = state["fitness"].numpy().copy()
+        self.pursuer.load_state_dict(state["pursuer"])
+        if self.enemy is not None:
+            self.enemy.load_state_dict(state["enemy"])
+            self.enemy_replay.load_state_dict(state["enemy_replay"])
+        self.replay.load_state_dict(state["replay"])
+        self.memory.load_state_dict(state["memory"])
+        self.rng.load_state_dict(state["rng"])
+
+    def save_state(self, out: Path) -> Path:
+        return ckpt.save(out / STATE_FILE, self.state_dict())
+
+    def save_actors(self, out: Path, champion: tuple[str, Actor, dict] | None = None) -> dict[str, Path]:
+        meta = {"algo": self.cfg.algo, "seed": self.cfg.seed, "generation": self.generation,
+                "episodes": self.episodes_done, "env_steps": self.env_steps}
+        paths = {}
+        for name, actor in self.candidates().items():
+            paths[name] = ckpt.save(out / f"pursuer_{name}.ckpt",
+                                    ckpt.actor_payload(actor, "pursuer", self.scenario, {**meta, "candidate": name}))
+        if champion is not None:
+            name, actor, scores = champion
+            paths["pursuer"] = ckpt.save(out / "pursuer.ckpt", ckpt.actor_payload(
+                actor, "pursuer", self.scenario, {**meta, "candidate": name, "validation": scores}))
+        if self.enemy is not None:
+            paths["evader"] = ckpt.save(out / "evader.ckpt", ckpt.actor_payload(self.enemy.actor, "evader",
+                                                                                self.scenario, meta))
+        return paths
+
+
+def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[[dict], None] | None = None,
+          log: Callable[[str], None] = print) -> Trainer:
+    """Run (or resume) a training run into `out`: metrics.jsonl, state.ckpt, actor checkpoints."""
+    torch.set_num_threads(cfg.torch_threads)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    trainer = Trainer(cfg)
+    metrics_path = out / METRICS_FILE
+    if resume:
+        state_path = out / STATE_FILE
+        if not state_path.exists():
+            raise ckpt.CheckpointError(f"{state_path}: no checkpoint to resume from")
+        trainer.load_state_dict(ckpt.load(state_path, kind="train_state"), str(state_path))
+        _truncate_metrics(metrics_path, trainer.generation)
+        log(f"resumed {out} at generation {trainer.generation} ({trainer.episodes_done} episodes)")
+    elif metrics_path.exists():
+        metrics_path.unlink()
+    (out / "config.json").write_text(json.dumps(trainer.cfg.to_dict(), indent=2))
+    start = time.perf_counter()
+    while not trainer.finished:
+        record = trainer.run_generation()
+        record["time/wall_s"] = time.perf_counter() - start
+        with open(metrics_path, "a") as f:
+            f.write(json.dumps(_jsonable(record)) + "\n")
+        if progress:
+            progress(record)
+        if trainer.generation % cfg.checkpoint_every == 0 or trainer.finished:
+            trainer.save_state(out)
+            trainer.save_actors(out)
+    champion = trainer.choose_champion()
+    trainer.save_actors(out, champion)
+    log(f"champion: {champion[0]} (validation {champion[2]})")
+    return trainer
+
+
+def _truncate_metrics(path: Path, generation: int) -> None:
+    if not path.exists():
+        return
+    lines = [ln for ln in path.read_text().splitlines() if ln and json.loads(ln)["generation"] <= generation]
+    path.write_text("".join(ln + "\n" for ln in lines))
+
+
+def _jsonable(record: dict) -> dict:
+    return {k: (v.item() if isinstance(v, np.generic) else v) for k, v in record.items()}

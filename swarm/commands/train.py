@@ -1,0 +1,92 @@
+"""`swarm train`: train pursuers with TD3, GA-TD3 or GM-TD3 (the enemy co-trained by TD3, scripted, or frozen).
+
+    swarm train --algo gm-td3 --episodes 3000 --seed 0 --out runs/gm-td3-s0
+    swarm train --out runs/gm-td3-s0 --resume          # continue a killed run (same result as uninterrupted)
+
+The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `state.ckpt` (resumable, every
+`checkpoint_every` generations) and actor checkpoints `pursuer.ckpt` (the champion: elite or TD3 actor, whichever
+captures more on validation episodes), `pursuer_elite.ckpt`, `pursuer_td3.ckpt`, `evader.ckpt` (co-trained enemy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+from pathlib import Path
+
+from sim.config import ConfigError
+from policies.checkpoint import CheckpointError
+from policies.config import ALGOS, TrainConfig
+from policies.train import train
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("train", help="train pursuers with TD3 / GA-TD3 / GM-TD3",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--algo", choices=ALGOS, help="algorithm (default gm-td3)")
+    p.add_argument("--episodes", type=int, help="training episodes (default 3000, as in the paper)")
+    p.add_argument("--seed", type=int, help="root seed (default 0)")
+    p.add_argument("--out", type=Path, help="run folder (default runs/<algo>-s<seed>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--config", type=Path, help="TOML training config ([train], [td3], [evo], [scenario] tables)")
+    p.add_argument("--evader", help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint")
+    p.add_argument("--population", type=int, help="population size K (GA-TD3 / GM-TD3)")
+    p.add_argument("--grad-steps", type=int, help="TD3 gradient steps per generation")
+    p.add_argument("--threads", type=int, help="torch threads (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def build_config(args: argparse.Namespace) -> TrainConfig:
+    out = args.out
+    if args.config:
+        cfg = TrainConfig.load(args.config)
+    elif args.resume and out and (out / "config.json").exists():
+        cfg = TrainConfig.from_dict(json.loads((out / "config.json").read_text()), where=str(out / "config.json"))
+    else:
+        cfg = TrainConfig()
+    flags = {"algo": args.algo, "episodes": args.episodes, "seed": args.seed, "evader": args.evader,
+             "grad_steps_per_generation": args.grad_steps, "torch_threads": args.threads}
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in flags.items() if v is not None})
+    if args.population is not None:
+        cfg = dataclasses.replace(cfg, evo=dataclasses.replace(cfg.evo, population_size=args.population))
+    TrainConfig.from_dict(cfg.to_dict())  # validate the merged config
+    return cfg
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarm.cli import UserError
+
+    try:
+        cfg = build_config(args)
+    except ConfigError as err:
+        raise UserError(str(err)) from None
+    out = args.out or Path("runs") / f"{cfg.algo}-s{cfg.seed}"
+    bar = None
+    if not args.no_progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=cfg.episodes, unit="ep", desc=f"train {cfg.algo}", dynamic_ncols=True)
+
+    def progress(record: dict) -> None:
+        if bar is None:
+            return
+        bar.n = min(record["episodes"], cfg.episodes)
+        best = record.get("charts/fitness_best", record["charts/fitness_td3"])
+        success = record.get("charts/success_best", record["charts/success_td3"])
+        bar.set_postfix(gen=record["generation"], fitness=f"{best:.1f}", success=f"{100 * success:.0f}%",
+                        td3=f"{100 * record['charts/success_td3']:.0f}%", refresh=False)
+        bar.refresh()
+
+    try:
+        trainer = train(cfg, out, resume=args.resume, progress=progress,
+                        log=(bar.write if bar is not None else print))
+    except CheckpointError as err:
+        raise UserError(str(err)) from None
+    finally:
+        if bar is not None:
+            bar.close()
+    print(f"{out}: {trainer.generation} generations, {trainer.episodes_done} episodes, "
+          f"{trainer.env_steps} env steps, {trainer.grad_steps} gradient steps; pursuer policy {out / 'pursuer.ckpt'}")
+    return 0

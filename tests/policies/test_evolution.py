@@ -1,0 +1,88 @@
+"""Sensitivity-scaled (stable) mutation, crossover and selection."""
+
+import numpy as np
+import torch
+
+from policies.evolution import EvoConfig, crossover, evolve, sensitivity, stable_mutate
+from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
+from policies.replay import GeneticMemory
+
+LAYOUT = ActorLayout(4, 2)
+
+
+def population(k, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.stack([actor_to_flat(Actor(4, 2, g)) for _ in range(k)])
+
+
+def test_stacked_forward_equals_each_actor():
+    pop = population(3)
+    obs = torch.randn(3, 5, 4)
+    out = stacked_actor_forward(pop, obs, LAYOUT)
+    for k in range(3):
+        actor = flat_to_actor_(pop[k], Actor(4, 2))
+        assert torch.allclose(out[k], actor(obs[k]), atol=1e-6)
+
+
+def test_sensitivity_is_the_norm_of_the_mean_action_gradient():
+    pop = population(1)
+    states = torch.randn(1, 16, 4)
+    s = sensitivity(pop, states, LAYOUT, floor=0.0)
+    actor = flat_to_actor_(pop[0], Actor(4, 2))
+    grads = []
+    for k in range(2):
+        actor.zero_grad()
+        actor(states[0])[:, k].mean().backward()
+        grads.append(torch.cat([p.grad.flatten() for p in actor.parameters()]))
+    assert torch.allclose(s[0], torch.sqrt(grads[0] ** 2 + grads[1] ** 2), atol=1e-7)
+    # The mean over states makes it independent of the batch size.
+    assert torch.allclose(sensitivity(pop, states.repeat(1, 3, 1), LAYOUT, 0.0), s, atol=1e-7)
+
+
+def test_a_weight_with_a_large_effect_moves_less():
+    pop = population(1)
+    s = sensitivity(pop, torch.randn(1, 64, 4), LAYOUT, floor=1e-3)
+    g = torch.Generator().manual_seed(5)
+    delta = stable_mutate(pop, s, 0.01, g) - pop
+    x = torch.randn(pop.shape, generator=torch.Generator().manual_seed(5)) * 0.01
+    assert torch.allclose(delta * s, x, atol=1e-6)            # theta += x / s
+    hi, lo = int(s[0].argmax()), int(torch.where(s[0] > 1e-3, s[0], torch.inf).argmin())
+    assert s[0, hi] > 10 * s[0, lo]
+    assert abs(delta[0, hi] / x[0, hi]) < abs(delta[0, lo] / x[0, lo])
+    # The floor guards s near zero.
+    assert abs(float(sensitivity(torch.zeros_like(pop), torch.randn(1, 8, 4), LAYOUT, floor=0.05).min()) - 0.05) < 1e-7
+
+
+def test_crossover_takes_each_neuron_from_one_parent():
+    a, b = population(2)
+    child = crossover(a, b, LAYOUT, torch.Generator().manual_seed(0))
+    ids = LAYOUT.neuron_ids()
+    from_a = child == a
+    for neuron in range(LAYOUT.n_neurons):
+        sel = ids == neuron
+        assert from_a[sel].all() or (child[sel] == b[sel]).all()
+    assert 0 < from_a.float().mean() < 1
+    assert torch.equal(crossover(a, a, LAYOUT, torch.Generator()), a)
+
+
+def test_evolve_keeps_the_elite_and_sorts_memory():
+    for mmd, stable in [(True, True), (False, False)]:
+        cfg = EvoConfig(population_size=6, n_elite=1, mmd=mmd, stable_mutation=stable, memory_capacity=32)
+        pop = population(6, seed=3)
+        memory = GeneticMemory(6, 32, 4)
+        for k in range(6):
+            memory.add(k, np.full((5, 4), k, np.float32))
+        fitness = np.array([1.0, 5.0, 3.0, -2.0, 4.0, 0.0])
+        new, grad_rows = evolve(pop, fitness, cfg, LAYOUT, memory, np.random.default_rng(0),
+                                torch.Generator().manual_seed(0))
+        assert torch.equal(new[0], pop[1])                      # the elite survives unchanged
+        assert memory.states[0, 0, 0] == 1                      # and keeps its genetic memory
+        changed = [not torch.equal(new[r], pop[i]) for r, i in enumerate([1, 4, 2, 0, 5, 3])]
+        assert changed[1] and changed[2]                        # top half: crossover + mutation
+        if mmd:
+            assert list(grad_rows) == [3, 4, 5]                 # bottom half left to the MMD gradient
+            assert torch.equal(new[3], pop[0]) and torch.equal(new[5], pop[3])
+        else:
+            assert len(grad_rows) == 0 and all(changed[1:])
+        # Children inherit a top-half parent's memory.
+        assert set(memory.states[1:3, 0, 0].tolist()) <= {1.0, 4.0, 2.0}

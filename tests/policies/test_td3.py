@@ -1,0 +1,70 @@
+"""TD3 target and losses on a tiny batch checked by hand."""
+
+import numpy as np
+import torch
+from torch import nn
+
+from policies.td3 import TD3Agent, TD3Config, actor_loss, critic_loss, td3_target, td3_update
+
+
+class ConstActor(nn.Module):
+    def __init__(self, value):
+        super().__init__()
+        self.value = value
+
+    def forward(self, obs):
+        return torch.full((obs.shape[0], 1), self.value)
+
+
+class LinearTwin(nn.Module):
+    """q1 = sum(obs) + a, q2 = 2 sum(obs) - a."""
+
+    def forward(self, obs, action):
+        s, a = obs.sum(-1), action.sum(-1)
+        return s + a, 2 * s - a
+
+    def q1_value(self, obs, action):
+        return self.forward(obs, action)[0]
+
+
+def test_target_is_clipped_double_q_with_clipped_smoothing_noise():
+    cfg = TD3Config(gamma=0.5, policy_noise=0.2, noise_clip=0.5)
+    reward = torch.tensor([1.0, 2.0, -1.0])
+    next_obs = torch.tensor([[1.0], [-2.0], [3.0]])
+    done = torch.tensor([0.0, 0.0, 1.0])
+    noise = torch.tensor([[1.0], [-10.0], [0.0]])   # eps = 0.2, clipped to -0.5, 0
+    y = td3_target(reward, next_obs, done, ConstActor(0.9), LinearTwin(), cfg, noise)
+    # row 0: a' = clip(0.9 + 0.2) = 1.0; q1 = 1 + 1 = 2, q2 = 2 - 1 = 1 -> y = 1 + 0.5 * 1 = 1.5
+    # row 1: a' = 0.9 - 0.5 = 0.4; q1 = -2 + 0.4 = -1.6, q2 = -4 - 0.4 = -4.4 -> y = 2 + 0.5 * -4.4 = -0.2
+    # row 2: done -> y = r = -1
+    assert torch.allclose(y, torch.tensor([1.5, -0.2, -1.0]))
+
+
+def test_critic_and_actor_losses():
+    obs = torch.tensor([[1.0], [2.0]])
+    action = torch.tensor([[0.5], [-0.5]])
+    target = torch.tensor([1.0, 1.0])
+    # q1 = [1.5, 1.5], q2 = [1.5, 4.5]: mse1 = 0.25, mse2 = (0.25 + 12.25) / 2 = 6.25
+    assert torch.isclose(critic_loss(LinearTwin(), obs, action, target), torch.tensor(6.5))
+    # actor 0.25: q1 = [1.25, 2.25] -> loss = -1.75
+    assert torch.isclose(actor_loss(ConstActor(0.25), LinearTwin(), obs), torch.tensor(-1.75))
+
+
+def test_update_delays_the_actor_and_soft_updates_targets():
+    cfg = TD3Config(policy_delay=2, tau=0.5)
+    agent = TD3Agent(3, 2, cfg, torch.Generator().manual_seed(0))
+    rng = np.random.default_rng(0)
+    batch = {"obs": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1, "reward": torch.randn(8),
+             "next_obs": torch.randn(8, 3), "done": torch.zeros(8)}
+    actor0 = [p.clone() for p in agent.actor.parameters()]
+    target0 = [p.clone() for p in agent.critic_target.parameters()]
+    m1 = td3_update(agent, batch)
+    assert "losses/actor" not in m1
+    assert all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    assert all(torch.equal(a, b) for a, b in zip(target0, agent.critic_target.parameters()))
+    m2 = td3_update(agent, batch)
+    assert "losses/actor" in m2
+    assert not all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    for t, t0, c in zip(agent.critic_target.parameters(), target0, agent.critic.parameters()):
+        assert torch.allclose(t, 0.5 * t0 + 0.5 * c)
+    del rng
