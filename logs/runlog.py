@@ -33,8 +33,11 @@ from sim.config import ScenarioConfig
 from sim.world import World
 
 
+_ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
+
+
 def _json(body: Any) -> bytes:
-    return json.dumps(body, separators=(",", ":")).encode()
+    return _ENCODE(body).encode()
 
 
 def _proto(msg: Any) -> bytes:

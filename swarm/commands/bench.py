@@ -1,0 +1,37 @@
+"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge), each against a reference measured in the
+same run. Each target's code lives with its package; this module only dispatches, importing lazily."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+# target -> (module, function); each function takes json_out: bool and returns a dict of figures.
+TARGETS = {
+    "sim": ("sim.bench", "run_bench_sim"),
+    "sitl": ("sim.sitl.bench", "run_bench_sitl"),
+    "log": ("logs.bench", "run_bench_log"),
+    "bridge": ("bridge.bench", "run_bench_bridge"),
+}
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge)",
+                              description="Run one benchmark and print its figures (or JSON with --json).")
+    p.add_argument("target", choices=sorted(TARGETS), help="what to measure")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarm.cli import UserError
+
+    module_name, fn_name = TARGETS[args.target]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as err:
+        if err.name and module_name.startswith(err.name):
+            raise UserError(f"bench {args.target}: {module_name} is not built yet") from None
+        raise
+    getattr(module, fn_name)(json_out=args.json)
+    return 0
