@@ -126,3 +126,57 @@ def _speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.nd
 def agent_names(n_pursuer_slots: int) -> list[str]:
     """Names of the agent axis: pursuer_0..pursuer_{U-1}, evader_0."""
     return [f"pursuer_{i}" for i in range(n_pursuer_slots)] + ["evader_0"]
+
+
+def build_world(cfg: ScenarioConfig, pursuer_pos_m, pursuer_speed_m_s, pursuer_heading_rad,
+                evader_pos_m, evader_speed_m_s: float, evader_heading_rad: float,
+                pa_center_m, pa_radius_m: float | None = None, nfz_center_m=(), nfz_radius_m=(),
+                pursuer_alive=None, step: int = 0) -> World:
+    """One world (B = 1) from plain values in ENU SI units, padded to the config's slot counts.
+
+    For hand-built test worlds and for the bridge, which assembles a world from telemetry. Encirclement slots are
+    assigned as at reset; reassign or copy them when continuing an episode.
+    """
+    from sim.encircle import assign_slots  # encircle imports this module
+
+    U, K = cfg.n_pursuers_max, cfg.n_nfz
+    p_pos = np.asarray(pursuer_pos_m, dtype=np.float64).reshape(-1, 2)
+    n = len(p_pos)
+    if n > U:
+        raise ValueError(f"{n} pursuers given but the scenario has only {U} slots (n_pursuers_max)")
+    nfz_c = np.asarray(nfz_center_m, dtype=np.float64).reshape(-1, 2)
+    nfz_r = np.asarray(nfz_radius_m, dtype=np.float64).reshape(-1)
+    if len(nfz_c) != len(nfz_r):
+        raise ValueError(f"{len(nfz_c)} NFZ centres but {len(nfz_r)} radii")
+    K = max(K, len(nfz_c))
+    A = U + 1
+    pos = np.zeros((1, A, 2))
+    pos[0, :n] = p_pos
+    pos[0, -1] = evader_pos_m
+    speed = np.zeros((1, A))
+    speed[0, :n] = pursuer_speed_m_s
+    speed[0, -1] = evader_speed_m_s
+    heading = np.zeros((1, A))
+    heading[0, :n] = pursuer_heading_rad
+    heading[0, -1] = evader_heading_rad
+    present = np.zeros((1, A), bool)
+    present[0, :n] = True
+    present[0, -1] = True
+    alive = present.copy()
+    if pursuer_alive is not None:
+        alive[0, :n] = np.asarray(pursuer_alive, dtype=bool)
+    nfz_center = np.zeros((1, K, 2))
+    nfz_center[0, :len(nfz_c)] = nfz_c
+    nfz_radius = np.zeros((1, K))
+    nfz_radius[0, :len(nfz_r)] = nfz_r
+    nfz_present = np.zeros((1, K), bool)
+    nfz_present[0, :len(nfz_r)] = True
+    world = World(
+        pos_m=pos, speed_m_s=speed, heading_rad=heading, alive=alive, present=present,
+        slot=np.full((1, A), -1, dtype=np.int64), n_slots=np.zeros(1, dtype=np.int64),
+        pa_center_m=np.asarray(pa_center_m, dtype=np.float64).reshape(1, 2),
+        pa_radius_m=np.array([cfg.pa_radius_m if pa_radius_m is None else pa_radius_m], dtype=np.float64),
+        nfz_center_m=nfz_center, nfz_radius_m=nfz_radius, nfz_present=nfz_present,
+        step=np.array([step], dtype=np.int64), outcome=np.zeros(1, dtype=np.int8),
+    )
+    return assign_slots(world)
