@@ -30,6 +30,7 @@ class Link:
         self.out = bytearray()
         self.counters: collections.Counter[str] = collections.Counter()
         self.closed = False
+        self.write_registered = False   # the selector watches this socket for writability
 
     def decode(self, data: bytes) -> list:
         """Messages in `data`; bad frames and unknown ids are counted and dropped."""
@@ -102,7 +103,7 @@ class UdpLink(Link):
     def __init__(self, sysid: int, sock: socket.socket, remote: tuple[str, int]):
         super().__init__(sysid, sock, f"udp:{remote[0]}:{remote[1]}")
         self.remote = remote
-        self._datagrams: list[bytes] = []
+        self._datagrams: collections.deque[bytes] = collections.deque()
 
     def send(self, msg) -> None:
         if self.closed:
@@ -132,5 +133,5 @@ class UdpLink(Link):
                 return
             except OSError:  # nobody listening on the remote port: drop, like PX4 does
                 self.counters["tx_unreachable"] += 1
-            self._datagrams.pop(0)
+            self._datagrams.popleft()
         self.out = bytearray()

@@ -1,0 +1,73 @@
+"""One episode of the served world (B = 1): the enemy's policy, the step, and what the vehicles may not do.
+
+The world advances only through `sim.step.step`, with the pursuers' actions from their vehicles and the enemy's
+from its policy (the last row of `policy(world, cfg)`), so a UAV flown over MAVLink moves exactly as in training.
+Before the episode starts (the enemy waits for every pursuer to be armed in GUIDED, or for the enemy delay) the
+world does not step. A pursuer that is not flying (never armed) stays parked: after each step its position,
+speed and heading are put back (it still counts in the world's geometry, as a parked UAV would).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from sim import frames
+from sim.config import ScenarioConfig
+from sim.step import StepResult, step
+from sim.world import Outcome, World
+
+Policy = Callable[[World, ScenarioConfig], np.ndarray]
+
+
+class Episode:
+    def __init__(self, world: World, cfg: ScenarioConfig, evader: Policy, index: int):
+        if world.batch_size != 1:
+            raise ValueError(f"the SITL serves one world, got a batch of {world.batch_size}")
+        self.world, self.cfg, self.evader, self.index = world, cfg, evader, index
+        self.initial = world
+        self.started = False
+        self.sim_start_us = -1
+        self.trajectory: list[np.ndarray] = [world.pos_m[0].copy()]   # [A, 2] per step, ENU
+
+    @property
+    def outcome(self) -> Outcome:
+        return Outcome(int(self.world.outcome[0]))
+
+    @property
+    def pursuer_slots(self) -> list[int]:
+        """Present pursuer slots (the served vehicles), in slot order."""
+        return [int(i) for i in np.flatnonzero(self.world.present[0, :-1])]
+
+    def remove(self, slot: int) -> None:
+        """A UAV leaves the world (forced disarm in flight)."""
+        alive = self.world.alive.copy()
+        alive[0, slot] = False
+        self.world = self.world.replace(alive=alive)
+
+    def step(self, pursuer_actions: dict[int, tuple[float, float]], flying: set[int]) -> StepResult:
+        """One world step. pursuer_actions: slot -> (a_v m/s^2, heading rate rad/s ENU); slots not flying are
+        parked. Returns the StepResult; `self.world` is the new world."""
+        world = self.world
+        actions = np.zeros((1, world.n_agents, 2))
+        for slot, action in pursuer_actions.items():
+            actions[0, slot] = action
+        actions[0, -1] = np.asarray(self.evader(world.read_only(), self.cfg), dtype=np.float64)[0, -1]
+        new, result = step(world, actions, self.cfg)
+        parked = [s for s in self.pursuer_slots if s not in flying]
+        if parked:
+            pos, speed, heading = new.pos_m.copy(), new.speed_m_s.copy(), new.heading_rad.copy()
+            pos[0, parked], speed[0, parked], heading[0, parked] = (
+                world.pos_m[0, parked], world.speed_m_s[0, parked], world.heading_rad[0, parked])
+            new = new.replace(pos_m=pos, speed_m_s=speed, heading_rad=heading)
+        self.previous, self.world = world, new
+        self.trajectory.append(new.pos_m[0].copy())
+        return result
+
+    def heading_rate(self, slot: int) -> float:
+        """Heading rate applied in the last step (rad/s ENU)."""
+        prev = getattr(self, "previous", None)
+        if prev is None:
+            return 0.0
+        return float(frames.wrap_pi(self.world.heading_rad[0, slot] - prev.heading_rad[0, slot])) / self.cfg.dt_s
