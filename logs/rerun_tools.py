@@ -76,13 +76,18 @@ def vulkan_driver() -> str | None:
 def screenshot(rrd: str | Path, out_png: str | Path, env: dict[str, str], size: str = "1280x800",
                timeout_s: float = 90.0) -> subprocess.CompletedProcess:
     """Render `rrd` with the headless viewer and save a PNG. The viewer is killed by pid on timeout. Its exit
-    code proves nothing (it draws a welcome screen for a broken file): check the PNG."""
-    cmd = [str(viewer_binary()), "--headless", "--window-size", size, "--screenshot-to", str(out_png), str(rrd)]
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    try:
-        out, _ = proc.communicate(timeout=timeout_s)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        out, _ = proc.communicate()
-        raise LogError(f"the headless viewer did not finish in {timeout_s:.0f} s (killed pid {proc.pid}):\n{out[-2000:]}")
+    code proves nothing (it draws a welcome screen for a broken file): check the PNG.
+
+    The recording is piped to the viewer's stdin: a file path goes through the viewer's local catalog, which
+    loads chunks lazily, and the screenshot can be taken before they arrive; stdin loads it all first."""
+    cmd = [str(viewer_binary()), "--headless", "--window-size", size, "--screenshot-to", str(out_png), "-"]
+    with open(rrd, "rb") as stdin:
+        proc = subprocess.Popen(cmd, env=env, stdin=stdin, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            out, _ = proc.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            out, _ = proc.communicate()
+            raise LogError(f"the headless viewer did not finish in {timeout_s:.0f} s (killed pid {proc.pid}):\n"
+                           f"{out[-2000:]}") from None
     return subprocess.CompletedProcess(cmd, proc.returncode, out, "")
