@@ -1,0 +1,32 @@
+from __future__ import annotations
+
+import pytest
+
+from policies.scripted import evader
+from sim.config import ScenarioConfig
+from sim.sitl.server import Sitl, SitlOptions
+
+
+@pytest.fixture
+def cfg() -> ScenarioConfig:
+    return ScenarioConfig()
+
+
+@pytest.fixture
+def serve(cfg):
+    """serve(**options) -> a running Sitl on free ports; stopped at teardown."""
+    running = []
+
+    def start(evader_policy=evader, world_factory=None, scenario=None, **options):
+        opts = SitlOptions(**{"tcp_base_port": 0, **options})
+        sitl = Sitl(scenario or cfg, opts, evader_policy, world_factory=world_factory)
+        sitl.open()
+        thread = sitl.start_thread()
+        running.append((sitl, thread))
+        return sitl
+
+    yield start
+    for sitl, thread in running:
+        sitl.stop()
+        thread.join(5)
+        assert not thread.is_alive(), "SITL thread did not stop"
