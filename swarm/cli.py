@@ -9,10 +9,7 @@ import sys
 from sim.config import ConfigError
 from swarm import __version__
 from swarm.commands import COMMAND_MODULES
-
-
-class UserError(Exception):
-    """A mistake the user can fix (bad path, bad config, bad flag): printed without a traceback."""
+from swarm.errors import UserError
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,65 @@
+"""Resolve a policy spec given on the command line to a callable of the `sim.policy` interface.
+
+Specs:
+- `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
+- `module:function`: any importable callable `fn(world, cfg) -> [B, A, 2]`;
+- a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
+- `pretrained`: the shipped checkpoint for that side under `policies/pretrained/`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+from typing import Callable
+
+from sim.config import ScenarioConfig
+from sim.policy import Policy
+
+PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
+PRETRAINED = {"pursuers": PRETRAINED_DIR / "pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
+SIDES = ("pursuers", "evader")
+
+
+class PolicySpecError(ValueError):
+    """A policy spec that names nothing loadable."""
+
+
+def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    if spec == "scripted":
+        from policies import scripted
+        return scripted.pursuers if side == "pursuers" else scripted.evader
+    if spec == "pretrained":
+        path = PRETRAINED[side]
+        if not path.exists():
+            raise PolicySpecError(f"no shipped {side} policy at {path}; train one (see README) or pass 'scripted'")
+        spec = str(path)
+    path = Path(spec)
+    if path.suffix == ".pt" or path.exists():
+        if not path.exists():
+            raise PolicySpecError(f"policy checkpoint {path} does not exist")
+        from policies.checkpoint import load_actor_policy
+        return load_actor_policy(path, cfg)
+    if ":" in spec:
+        return _import_callable(spec)
+    raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'pretrained', a checkpoint path nor "
+                          f"'module:function'")
+
+
+def _import_callable(spec: str) -> Callable:
+    module_name, _, attr = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as err:
+        raise PolicySpecError(f"cannot import module {module_name!r} for policy {spec!r}: {err}") from None
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise PolicySpecError(f"{module_name!r} has no callable {attr!r} (policy {spec!r})")
+    return fn
+
+
+def default_spec(side: str) -> str:
+    """The shipped policy where there is one, else the scripted baseline."""
+    return "pretrained" if PRETRAINED[side].exists() else "scripted"

@@ -1,0 +1,92 @@
+"""`swarm eval`: success rate of a pursuit policy against an enemy policy on held-out seeds."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from swarm.common import add_scenario_args, scenario_from_args
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "eval", help="evaluate pursuers against an enemy: success rate with a 95%% Wilson interval",
+        description="Fly N episodes (vectorised, one batched world) and report the capture (success) rate, the "
+                    "defended rate (no breach by the time limit), breach rate, mean time to capture and losses, "
+                    "overall and per team size. Episode i of seed S is the same whatever the batch size.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
+                   help="scripted | pretrained | PATH.pt | module:function (default: the shipped policy if "
+                        "there is one, else scripted)")
+    p.add_argument("--evader", default="scripted", metavar="SPEC",
+                   help="scripted | pretrained | PATH.pt | module:function")
+    p.add_argument("--episodes", type=int, default=500, help="episodes to fly")
+    p.add_argument("--seed", type=int, default=1000,
+                   help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
+    p.add_argument("--batch", type=int, default=500, help="episodes flown at once")
+    p.add_argument("--json", action="store_true", help="print the report as JSON")
+    p.add_argument("--out", metavar="DIR", help="also write the report (report.json) and an MCAP summary here")
+    add_scenario_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from policies.loader import PolicySpecError, default_spec, load_policy
+    from sim.evaluate import evaluate
+    from swarm.cli import UserError
+
+    if args.episodes < 1:
+        raise UserError(f"--episodes {args.episodes}: must be at least 1")
+    cfg = scenario_from_args(args)
+    pursuer_spec = args.pursuers or default_spec("pursuers")
+    try:
+        pursuers = load_policy(pursuer_spec, cfg, "pursuers")
+        evader = load_policy(args.evader, cfg, "evader")
+    except (PolicySpecError, ValueError) as err:
+        raise UserError(str(err)) from None
+    with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
+        report = evaluate(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
+                          progress=bar.update)
+    body = report.to_dict()
+    body["pursuers"], body["evader"] = pursuer_spec, args.evader
+    if args.out:
+        _write(args, cfg, body, pursuer_spec)
+    if args.json:
+        print(json.dumps(body, indent=2, default=float))
+        return 0
+    print(f"pursuers {pursuer_spec} vs evader {args.evader}: {report.episodes} episodes, seed {args.seed}, "
+          f"speed ratio {cfg.speed_ratio:g}, {cfg.n_nfz} NFZs")
+    print(f"  success (captured)  {report.success}")
+    print(f"  defended (no breach){report.defended}")
+    print(f"  breach              {report.breach}")
+    print(f"  timeout             {report.timeout}")
+    print(f"  enemy lost          {report.evader_lost}")
+    ttc = report.mean_time_to_capture_s
+    print(f"  mean time to capture {ttc:.1f} s" if ttc is not None else "  mean time to capture: no captures")
+    print(f"  pursuers lost per episode {report.mean_pursuers_lost:.2f}")
+    print("  by team size:  n  success                 defended")
+    for size, r in report.by_team_size.items():
+        s, d = r["success"], r["defended"]
+        print(f"                 {size}  {100 * s['rate']:5.1f}% [{100 * s['ci95'][0]:5.1f}, {100 * s['ci95'][1]:5.1f}]"
+              f"  {100 * d['rate']:5.1f}% ({r['episodes']} ep)")
+    return 0
+
+
+def _write(args, cfg, body: dict, pursuer_spec: str) -> None:
+    from pathlib import Path
+
+    from logs.metadata import run_metadata
+    from logs.runlog import RunLog
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(body, indent=2, default=float))
+    meta = run_metadata("eval", cfg, seed=args.seed, policy=pursuer_spec,
+                        checkpoint_path=pursuer_spec if Path(pursuer_spec).is_file() else None)
+    with RunLog.open(out / "run.mcap", meta, cfg=cfg) as log:
+        rows = [{"team_size": k, **{m: (v[m]["rate"] if isinstance(v[m], dict) else v[m])
+                                    for m in ("success", "defended", "breach")}, "episodes": v["episodes"]}
+                for k, v in body["by_team_size"].items()]
+        log.log_eval("eval", rows)

@@ -1,0 +1,84 @@
+"""Arguments and helpers shared by several commands: the scenario, run folders, progress bars, logging."""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+from pathlib import Path
+
+from sim.config import ScenarioConfig
+
+RUNS_DIR = Path("runs")
+
+
+def add_scenario_args(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("scenario")
+    g.add_argument("--scenario", metavar="FILE", help="scenario TOML (keys of sim.config.ScenarioConfig); "
+                   "the flags below override it")
+    g.add_argument("--speed-ratio", type=float, metavar="R",
+                   help="enemy max speed / pursuer max speed (default 1.4 = 3.5/2.5)")
+    g.add_argument("--nfz", type=int, metavar="K", help="number of no-fly zones (default 6)")
+    g.add_argument("--n-pursuers", type=int, metavar="N",
+                   help="pursuers per episode (default: drawn from 3..6 per episode)")
+
+
+def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
+    cfg = ScenarioConfig.load(args.scenario) if getattr(args, "scenario", None) else ScenarioConfig()
+    changes = {}
+    if getattr(args, "speed_ratio", None) is not None:
+        changes["speed_ratio"] = args.speed_ratio
+    if getattr(args, "nfz", None) is not None:
+        changes["n_nfz"] = args.nfz
+    n = getattr(args, "n_pursuers", None)
+    if n is not None:
+        from swarm.cli import UserError
+        if not 1 <= n <= cfg.n_pursuers_max:
+            raise UserError(f"--n-pursuers {n}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
+    return cfg.replace(**changes) if changes else cfg
+
+
+def run_dir(command: str, out: str | None = None) -> Path:
+    """`out` if given, else runs/<command>-<UTC time>; created."""
+    if out:
+        path = Path(out)
+    else:
+        stamp = datetime.datetime.now(datetime.timezone.utc).strftime("%Y%m%d-%H%M%S")
+        path = RUNS_DIR / f"{command}-{stamp}"
+        i = 1
+        while path.exists():
+            path = RUNS_DIR / f"{command}-{stamp}-{i}"
+            i += 1
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def add_log_args(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("logging")
+    g.add_argument("--out", metavar="DIR", help="run folder (default runs/<command>-<time>)")
+    g.add_argument("--no-log", action="store_true", help="write no MCAP log")
+    g.add_argument("--rrd", metavar="FILE", help="also save a Rerun recording to FILE")
+    g.add_argument("--rerun", nargs="?", const="spawn", metavar="URL",
+                   help="stream live to Rerun: spawn a viewer, or connect to a gRPC URL "
+                        "(e.g. rerun+http://127.0.0.1:9876/proxy)")
+
+
+def open_run_log(args: argparse.Namespace, command: str, cfg: ScenarioConfig, seed: int | None, policy: str,
+                 checkpoint: str | None = None, folder: Path | None = None, default_rrd: bool = False):
+    """The run's RunLog (or None with --no-log) and its folder. A Rerun sink is attached with --rrd/--rerun (or
+    `default_rrd`, which saves run.rrd in the folder)."""
+    folder = folder or run_dir(command, getattr(args, "out", None))
+    if getattr(args, "no_log", False):
+        return None, folder
+    from logs.metadata import run_metadata
+    from logs.runlog import RunLog
+
+    sink = None
+    rrd = getattr(args, "rrd", None) or (str(folder / "run.rrd") if default_rrd else None)
+    live = getattr(args, "rerun", None)
+    if rrd or live:
+        from logs.rerun_sink import RerunSink
+        sink = RerunSink.create(command, rrd_path=rrd, connect_url=None if live in (None, "spawn") else live,
+                                spawn=live == "spawn", cfg=cfg)
+    meta = run_metadata(command, cfg, seed=seed, policy=policy,
+                        checkpoint_path=checkpoint if checkpoint and Path(checkpoint).exists() else None)
+    return RunLog.open(folder / "run.mcap", meta, cfg=cfg, rerun_sink=sink), folder
