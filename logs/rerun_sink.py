@@ -193,7 +193,8 @@ class RerunSink:
             return
         pos, heading = frame.pos_m[a], float(frame.heading_rad[a])
         trail = self._trails.setdefault(a, deque(maxlen=self._trail_steps))
-        trail.append(pos.copy())
+        if not trail or not np.array_equal(trail[-1], pos):
+            trail.append(pos.copy())
         direction = style.HEADING_LENGTH_M * np.array([math.cos(heading), math.sin(heading)])
         rec.log(base, rr.Points2D(positions=[pos]))
         rec.log(f"{base}/heading", rr.Arrows2D(origins=[pos], vectors=[direction]))

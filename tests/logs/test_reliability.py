@@ -7,7 +7,10 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
+
 from logs import schemas as S
+from logs.errors import LogError
 from logs.reader import open_run
 from logs.runlog import RunLog
 
@@ -74,9 +77,10 @@ def test_not_an_mcap_is_a_clear_error(tmp_path, rr_env):
     bad.write_text("hello, not a log\n")
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")
-    for path, words in ((bad, "not an MCAP file"), (empty, "empty file"), (tmp_path / "nope.mcap", "no such file")):
-        out = _cli("replay", str(path), env=rr_env)
+    for path, words in ((empty, "empty file"), (tmp_path / "nope.mcap", "no such file"), (tmp_path, "directory")):
+        with pytest.raises(LogError, match=words):
+            open_run(path)
+    for command in ("replay", "view"):
+        out = _cli(command, str(bad), env=rr_env)
         assert out.returncode == 2
-        assert words in out.stderr and "Traceback" not in out.stderr, out.stderr
-    out = _cli("view", str(bad), env=rr_env)
-    assert out.returncode == 2 and "not an MCAP file" in out.stderr and "Traceback" not in out.stderr
+        assert "not an MCAP file" in out.stderr and "Traceback" not in out.stderr, out.stderr
