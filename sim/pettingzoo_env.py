@@ -67,27 +67,33 @@ class PursuitParallelEnv(ParallelEnv):
         if self.world is None:
             raise RuntimeError("call reset() before step()")
         batch = self._zero_actions.copy()
-        for agent, action in actions.items():
-            if agent not in self._index:
-                raise KeyError(f"unknown agent {agent!r}; agents are {self.agents}")
-            batch[0, self._index[agent]] = action
+        if actions:
+            try:
+                rows = [self._index[agent] for agent in actions]
+            except KeyError as err:
+                raise KeyError(f"unknown agent {err.args[0]!r}; agents are {self.agents}") from None
+            batch[0, rows] = np.asarray(list(actions.values()), dtype=np.float64).reshape(len(rows), 2)
         self.world, result = step(self.world, batch, self.cfg)
         obs = observe(self.world, self.cfg, result.geometry)[0]
-        reward = result.rewards[0]
-        lost = result.lost[0]
-        outcome = Outcome(int(self.world.outcome[0]))
-        ended = outcome not in (Outcome.RUNNING, Outcome.TIMEOUT)
+        reward = result.rewards[0].tolist()
+        lost = result.lost[0].tolist()
+        outcome = int(self.world.outcome[0])
         truncated = outcome == Outcome.TIMEOUT
-        agents = self.agents
+        ended = outcome != Outcome.RUNNING and not truncated
+        info = {"outcome": Outcome(outcome).name} if outcome != Outcome.RUNNING else None
         observations, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
-        for agent in agents:
+        survivors = []
+        for agent in self.agents:
             i = self._index[agent]
             observations[agent] = obs[i]
-            rewards[agent] = float(reward[i])
-            terms[agent] = bool(ended or lost[i])
-            truncs[agent] = bool(truncated)
-            infos[agent] = {"outcome": outcome.name} if outcome != Outcome.RUNNING else {}
-        self.agents = [a for a in agents if not (terms[a] or truncs[a])]
+            rewards[agent] = reward[i]
+            term = ended or lost[i]
+            terms[agent] = term
+            truncs[agent] = truncated
+            infos[agent] = dict(info) if info else {}
+            if not (term or truncated):
+                survivors.append(agent)
+        self.agents = survivors
         return observations, rewards, terms, truncs, infos
 
     def render(self):
