@@ -32,6 +32,10 @@ class TrainConfig:
     worlds_per_individual: int = _h(4, "M: episodes flown per individual per generation (in one batched world)")
     td3_worlds: int = _h(4, "episodes flown per generation by the TD3 actor (with exploration noise); "
                             "td3 alone flies (population_size + 1) * worlds_per_individual so budgets match")
+    demo_worlds: int = _h(0, "not in the paper: episodes per generation flown by the scripted pursuers "
+                             "(policies.scripted) whose transitions also go into R (off-policy demonstrations); 0 = off")
+    speed_ratios: tuple = _h((), "not in the paper: enemy/pursuer speed ratios cycled generation by generation "
+                                 "(empty: the scenario's speed_ratio only)")
     grad_steps_per_generation: int = _h(400, "TD3 gradient steps per generation (pursuer and, if trained, enemy)")
     warmup_transitions: int = _h(2000, "pursuer transitions in the buffer before gradient steps start")
     replay_capacity: int = _h(300_000, "shared replay buffer R (pursuer transitions); the enemy's is a third")
@@ -54,6 +58,8 @@ class TrainConfig:
         if self.algo != "td3" and self.evo.population_size < 2:
             raise ConfigError(f"evo.population_size = {self.evo.population_size}: {self.algo} needs at least 2")
         self.scenario_config()  # validates the overrides
+        for ratio in self.speed_ratios:
+            self.scenario_config().replace(speed_ratio=ratio)
 
     @property
     def population_size(self) -> int:
@@ -111,10 +117,20 @@ def _typed(kind: type, data: dict, where: str, skip: tuple[str, ...] = ()) -> An
         default = fields[name].default
         if default is dataclasses.MISSING:
             continue
+        if isinstance(default, tuple):
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) for v in value):
+                raise ConfigError(f"{where}: {name} = {value!r}: expected a list of numbers")
+            continue
         ok = (isinstance(value, bool) if isinstance(default, bool)
               else isinstance(value, (int, float)) and not isinstance(value, bool) if isinstance(default, float)
               else isinstance(value, int) and not isinstance(value, bool) if isinstance(default, int)
               else isinstance(value, type(default)))
         if not ok:
             raise ConfigError(f"{where}: {name} = {value!r}: expected {type(default).__name__}")
-    return kind(**{k: (float(v) if isinstance(fields[k].default, float) else v) for k, v in data.items()})
+    def cast(k: str, v: Any) -> Any:
+        default = fields[k].default
+        if isinstance(default, tuple):
+            return tuple(float(x) for x in v)
+        return float(v) if isinstance(default, float) else v
+
+    return kind(**{k: cast(k, v) for k, v in data.items()})

@@ -119,6 +119,11 @@ class Trainer:
         self.fitness = np.zeros(k)
         self.scale = ckpt.action_scale(self.scenario)
 
+    def scenario_for(self, generation: int) -> ScenarioConfig:
+        """The scenario of a generation: `speed_ratios`, if given, are cycled through generation by generation."""
+        ratios = self.cfg.speed_ratios
+        return self.scenario.replace(speed_ratio=ratios[generation % len(ratios)]) if ratios else self.scenario
+
     # -- rollout -------------------------------------------------------------------------------
     def _groups(self) -> tuple[int, int]:
         """(actor groups, worlds per group): the population then the TD3 actor."""
@@ -128,12 +133,15 @@ class Trainer:
         return self.pop.shape[0] + 1, cfg.worlds_per_individual
 
     def rollout(self) -> dict:
-        cfg, sc = self.cfg, self.scenario
+        cfg = self.cfg
+        sc = self.scenario_for(self.generation)
         n_groups, per = self._groups()
         td3_worlds = per if cfg.algo == "td3" else cfg.td3_worlds
         sizes = [per] * (n_groups - 1) + [td3_worlds]
-        group = np.repeat(np.arange(n_groups), sizes)                      # [B] actor group of each world
+        demo = cfg.demo_worlds
+        group = np.repeat(np.arange(n_groups + 1), sizes + [demo])          # [B] actor group; n_groups = demo
         B, U = len(group), sc.n_pursuers_max
+        demo_rows = group == n_groups
         env = BatchedPursuitEnv(sc, B, auto_reset=False)
         obs = env.reset(seed=int(self.rng.env.integers(2 ** 63)))
         flats = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
@@ -144,7 +152,10 @@ class Trainer:
         mem_obs, mem_group = [], []
         while True:
             act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
-            act[:, :U] = self._pursuer_actions(flats, obs[:, :U], sizes)
+            act[:B - demo, :U] = self._pursuer_actions(flats, obs[:B - demo, :U], sizes)
+            if demo:
+                scripted_act = scripted.pursuers(env.world.index(demo_rows).read_only(), sc)[:, :U]
+                act[demo_rows, :U] = scripted_act / self.scale
             noise = self.rng.explore.standard_normal((B, U + 1, ACTION_DIM)).astype(np.float32)
             act[:, :U] += noisy_world[:, None, None] * cfg.td3.exploration_noise * noise[:, :U]
             act[:, U] = self._evader_actions(env, obs[:, U], noise[:, U])
@@ -168,15 +179,19 @@ class Trainer:
         self._store(p_buf, self.replay)
         if self.enemy is not None:
             self._store(e_buf, self.enemy_replay)
-        if self.pop.shape[0]:
+        if self.pop.shape[0]:  # genetic memory: each individual's own states (demonstrations excluded)
             all_obs, all_group = np.concatenate(mem_obs), np.concatenate(mem_group)
             for k in range(self.pop.shape[0]):
                 self.memory.add(k, all_obs[all_group == k])
         self.episodes_done += B
         fit = np.array([ret[group == g].mean() for g in range(n_groups)])
+        if demo:
+            self.last_demo = {"fitness": float(ret[demo_rows].mean()),
+                              "captured": float((outcome[demo_rows] == Outcome.CAPTURED).mean())}
         captured = outcome == Outcome.CAPTURED
+        learner = ~demo_rows
         return {"fitness": fit, "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
-                "defended": float((outcome != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
+                "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
 
     def _pursuer_actions(self, flats: torch.Tensor, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
         """[B, U, 2] tanh actions, every group's worlds through its own actor (stacked weights)."""
@@ -283,6 +298,11 @@ class Trainer:
             mmd = self.mmd_train(grad_rows)
             if mmd is not None:
                 record["losses/mmd2"] = mmd
+        if self.cfg.demo_worlds:
+            record.update({"charts/fitness_demo": self.last_demo["fitness"],
+                           "charts/success_demo": self.last_demo["captured"]})
+        if self.cfg.speed_ratios:
+            record["charts/speed_ratio"] = self.scenario_for(self.generation).speed_ratio
         t2 = time.perf_counter()
         self.generation += 1
         record.update(metrics)
