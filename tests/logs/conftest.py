@@ -1,13 +1,9 @@
-import sys
 from pathlib import Path
 
 import pytest
 
 from logs.rerun_tools import rerun_env
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
-from runs import write_demo_run  # noqa: E402
+from tests.logs.runs import write_demo_run
 
 
 @pytest.fixture(scope="session")

@@ -7,9 +7,7 @@ from pathlib import Path
 
 from logs.rerun_sink import RerunSink
 from logs.rerun_tools import analytics_enabled, verify_rrd, viewer_binary
-
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from runs import write_demo_run  # noqa: E402
+from tests.logs.runs import write_demo_run
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 
