@@ -73,7 +73,7 @@ class Sitl:
     def __init__(self, cfg: ScenarioConfig, options: SitlOptions, evader: Policy,
                  world_factory: Callable[[int], World] | None = None,
                  on_episode_end: Callable[[Episode], None] | None = None):
-        if not 1 <= options.n_pursuers <= cfg.n_pursuers_max:
+        if world_factory is None and not 1 <= options.n_pursuers <= cfg.n_pursuers_max:
             raise SitlError(f"n_pursuers = {options.n_pursuers} must be in [1, {cfg.n_pursuers_max}] "
                             f"(the scenario's n_pursuers_max)")
         self.cfg, self.options, self.evader = cfg, options, evader

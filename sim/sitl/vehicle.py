@@ -241,8 +241,7 @@ class Vehicle:
 
     def _on_timesync(self, msg, link: Link, now_us: int) -> None:
         if msg.tc1 == 0:
-            link.send(M.MAVLink_timesync_message(now_us * 1000, msg.ts1, msg.get_srcSystem(),
-                                                 msg.get_srcComponent()))
+            link.send(M.MAVLink_timesync_message(now_us * 1000, msg.ts1))
 
     def _on_heartbeat(self, msg, link: Link, now_us: int) -> None:
         self.counters["gcs_heartbeat"] += 1

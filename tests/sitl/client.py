@@ -11,6 +11,9 @@ os.environ.setdefault("MAVLINK20", "1")
 from sim.sitl.wire import mavlink, new_codec  # noqa: E402
 
 M = mavlink
+# Periodic messages: reading one also drops older unread ones of every kind before it (they are stale).
+STREAMED = {"HEARTBEAT", "GLOBAL_POSITION_INT", "LOCAL_POSITION_NED", "ATTITUDE", "VFR_HUD", "SYS_STATUS",
+            "GPS_RAW_INT", "EXTENDED_SYS_STATE", "SYSTEM_TIME", "ADSB_VEHICLE"}
 
 
 class Client:
@@ -47,15 +50,19 @@ class Client:
             if msg.get_type() == "STATUSTEXT":
                 self.texts.append(msg.text if isinstance(msg.text, str) else msg.text.decode())
             self.pending.append(msg)
+        del self.pending[:-4000]
 
     def recv(self, type_: str | tuple[str, ...], cond=None, timeout_s: float = 5.0):
-        """The next message of that type (meeting cond) at or after the current read position."""
+        """The oldest unread message of that type (meeting cond); other messages stay unread."""
         types = (type_,) if isinstance(type_, str) else type_
         deadline = time.monotonic() + timeout_s
         while True:
-            while self.pending:
-                msg = self.pending.pop(0)
+            for k, msg in enumerate(self.pending):
                 if msg.get_type() in types and (cond is None or cond(msg)):
+                    if msg.get_type() in STREAMED:
+                        del self.pending[:k + 1]
+                    else:
+                        del self.pending[k]
                     return msg
             left = deadline - time.monotonic()
             if left <= 0:

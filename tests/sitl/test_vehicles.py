@@ -171,6 +171,9 @@ def test_bad_input_counted_state_unchanged(serve):
     unknown[7:10] = b"\x77\x77\x01"                                      # message id 0x017777: unknown
     c.send_raw(bytes(unknown))
     c.send_raw(bytes(range(256)) * 4 + bytes(600))                       # noise, then enough to resync
+    c.drain()
+    c.send(M.MAVLink_param_request_read_message(1, 1, b"GUID_TIMEOUT", -1))  # a round trip: all of it was read
+    assert c.recv("PARAM_VALUE").param_value == 3.0
     hb = c.recv("HEARTBEAT", timeout_s=3)                                  # still alive and unchanged
     assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED and hb.custom_mode == 0
     stats = sitl.stats()
@@ -220,3 +223,40 @@ def test_udp_streams_and_takes_commands(serve):
             assert acks[0].result == M.MAV_RESULT_ACCEPTED
             break
     listener.close()
+
+
+def test_requests_time_and_versions(serve):
+    sitl = serve(lockstep=True, speedup=20)
+    c = connect(sitl)
+    c.send(M.MAVLink_request_data_stream_message(1, 1, M.MAV_DATA_STREAM_POSITION, 4, 1))
+    first = c.recv("GLOBAL_POSITION_INT")
+    second = c.recv("GLOBAL_POSITION_INT", lambda m: m.time_boot_ms > first.time_boot_ms)
+    assert (second.time_boot_ms - first.time_boot_ms) % 500 == 0      # lockstep: simulated time moves by dt
+    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION) == M.MAV_RESULT_ACCEPTED
+    assert c.recv("AUTOPILOT_VERSION").capabilities & M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION) == M.MAV_RESULT_ACCEPTED
+    home = c.recv("HOME_POSITION")
+    assert (home.y, home.x) == (pytest.approx(sitl.world().pos_m[0, 0, 0], abs=1e-3),
+                                pytest.approx(sitl.world().pos_m[0, 0, 1], abs=1e-3))
+    assert c.command(M.MAV_CMD_REQUEST_MESSAGE, 9999) == M.MAV_RESULT_DENIED
+    assert c.command(M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_LOCAL_POSITION_NED) == M.MAV_RESULT_ACCEPTED
+    assert c.recv("MESSAGE_INTERVAL").interval_us == 250_000
+    c.send(M.MAVLink_timesync_message(0, 12345))
+    sync = c.recv("TIMESYNC")
+    assert sync.ts1 == 12345 and sync.tc1 // 1000 // 1000 >= second.time_boot_ms
+    assert c.interval(M.MAVLINK_MSG_ID_SYSTEM_TIME, 10) == M.MAV_RESULT_ACCEPTED
+    st = c.recv("SYSTEM_TIME")
+    assert st.time_unix_usec == sitl.vehicles[0].unix_start_us + st.time_boot_ms * 1000
+
+
+def test_forced_disarm_in_flight_loses_the_vehicle(serve):
+    sitl = serve(speedup=20, enemy_delay_s=0.0)
+    c = connect(sitl)
+    c.arm()
+    c.recv("STATUSTEXT", lambda m: "started" in m.text)
+    time.sleep(0.1)
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_DENIED       # flying
+    assert c.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196) == M.MAV_RESULT_ACCEPTED
+    c.recv("STATUSTEXT", lambda m: "lost" in m.text)
+    assert not sitl.world().alive[0, 0] and sitl.world().alive[0, 1]
+    assert c.recv("HEARTBEAT", lambda m: m.system_status == M.MAV_STATE_FLIGHT_TERMINATION)
