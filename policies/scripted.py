@@ -1,13 +1,31 @@
 """Scripted baselines behind the policy interface of `sim.policy` (batched, no loop over worlds or UAVs).
 
-`evader`: flies at full speed to the PA, steers around NFZs, and turns away from pursuers that are close and
-ahead, weighted by how close they are.
+`evader` (the scripted enemy): a sampling planner, re-planned every step. It rolls out a fan of candidate
+manoeuvres (turn toward one of several headings at the full heading rate, then fly straight, at full or at
+minimum speed) over a short horizon and scores each one:
+- hard constraints: the rollout keeps clear of every NFZ edge and of the battlefield edge (the margin grows with
+  the turning radius at the rollout's speed), otherwise the candidate is only taken if nothing is feasible;
+- threat: the worst "reach margin" over the rollout, i.e. how far each rollout point lies outside the disc every
+  alive pursuer could reach by then (capture radius + pursuer max speed x elapsed time): positive means no
+  pursuer can catch it on that manoeuvre whatever it does;
+- progress: the remaining distance from the rollout's end to the PA (with a bonus for entering the PA on a
+  rollout no pursuer can intercept first).
+Because it is faster, a safe gap between pursuers or a way round the screen shows up as a candidate with
+positive margin, so it dashes through gaps when they open and otherwise circles the screen at a stand-off
+distance, feinting along it, until one opens. Its caution decays with elapsed time, so it never stalls: late
+in the episode it presses for the PA even through a risky gap.
 
-`pursuers`: guard-and-intercept. Each pursuer holds a guard post on the enemy's line of approach to the PA,
-spread sideways by its slot so the team forms a screen across that line; the post slides out toward the enemy but
-never farther from the PA than the enemy could be headed off. A pursuer that can reach the enemy's predicted
-position sooner than the enemy reaches the PA leaves its post and intercepts with a lead (the point where the
-enemy will be when the pursuer arrives). Both keep clear of NFZs and the battlefield edge.
+`pursuers` (the scripted pursuit): guard-and-intercept.
+- Guard: the team holds a ring around the PA. Each pursuer's post is on a circle around the PA whose radius grows
+  with the enemy's distance (never beyond where the enemy could be headed off); the posts are spread over an arc
+  centred on the enemy's bearing from the PA (narrow when the enemy is slow compared to the pursuers, wider as it
+  gets faster, a full even ring at high speed ratios). Posts are matched to pursuers by the cyclic rotation of
+  their angular order that minimises travel, so neighbours never cross.
+- Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, and its straight
+  line to the PA) before the enemy does leaves its post and goes for the earliest such point; the rest hold the
+  ring so a feint does not open a gap.
+- Safety: every pursuer bends its heading away from NFZs, the battlefield edge and teammates closer than a few
+  safe distances (predicting the closing motion), so losses are rare.
 """
 
 from __future__ import annotations
@@ -15,17 +33,181 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.frames import wrap_pi
 from sim.policy import steer
 from sim.world import World
 
-_NFZ_LOOKAHEAD_M = 25.0      # start avoiding an NFZ this far from its edge
-_EDGE_MARGIN_M = 15.0        # keep this far inside the battlefield
+_NFZ_LOOKAHEAD_M = 25.0      # pursuers start avoiding an NFZ this far from its edge
+_EDGE_MARGIN_M = 15.0        # pursuers keep this far inside the battlefield
+
+# enemy planner
+_E_HEADINGS = 10             # relative candidate headings (plus the direct heading to the PA and to the aim point)
+_E_T = np.array([0.5, 1.0, 1.5, 2.5, 3.5, 5.0, 6.5, 8.0, 10.0, 12.0], dtype=np.float32)   # rollout times (s)
+_E_STEP = np.diff(_E_T, prepend=np.float32(0.0))
+_E_HORIZON = len(_E_T)
+_E_NEAR = 3                  # nearest pursuers / NFZs the rollouts check
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.maximum(n, 1e-9)
 
+
+# ---------------------------------------------------------------------------------------------------------------
+# enemy
+# ---------------------------------------------------------------------------------------------------------------
+
+def _gap_bearing(world: World, phi_e: np.ndarray) -> np.ndarray:
+    """[B] ENU bearing (from the PA) of the middle of the widest angular gap between alive pursuers around the
+    PA, discounted by how far round the enemy has to fly to get there."""
+    rel = world.pos_m[:, :-1] - world.pa_center_m[:, None]
+    alive = world.alive[:, :-1]
+    U = rel.shape[1]
+    b = np.where(alive, wrap_pi(np.arctan2(rel[..., 1], rel[..., 0]) - phi_e[:, None]), np.inf)
+    b = np.sort(b, axis=1)                                                          # alive first, ascending
+    n = alive.sum(axis=1)
+    idx = np.arange(U)[None]
+    nxt_idx = np.where(idx + 1 < n[:, None], idx + 1, 0)
+    nxt = np.take_along_axis(b, nxt_idx, axis=1)
+    with np.errstate(invalid="ignore"):
+        width = np.where(idx + 1 < n[:, None], nxt - b, nxt + 2 * np.pi - b)        # [B, U]
+    mid = wrap_pi(np.where(np.isfinite(b), b, 0.0) + np.where(np.isfinite(width), width, 0.0) / 2)
+    value = np.where(idx < n[:, None], width - _E["gap_detour"] * np.abs(mid), -np.inf)
+    best = np.argmax(value, axis=1)
+    gap_mid = np.take_along_axis(mid, best[:, None], axis=1)[:, 0]
+    return np.where(n > 0, phi_e + gap_mid, phi_e)
+
+
+def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, A, 2]: only the last row (the enemy) is meaningful."""
+    B = world.batch_size
+    f32 = np.float32
+    ex, ey = world.pos_m[:, -1, 0].astype(f32), world.pos_m[:, -1, 1].astype(f32)
+    h0 = world.heading_rad[:, -1].astype(f32)
+    v0 = world.speed_m_s[:, -1].astype(f32)
+    pax, pay = world.pa_center_m[:, 0].astype(f32), world.pa_center_m[:, 1].astype(f32)
+    pa_r = world.pa_radius_m.astype(f32)
+    v_max, v_min = cfg.evader_speed_max_m_s, cfg.evader_speed_min_m_s
+    v_p = cfg.pursuer_speed_max_m_s
+    w_max = cfg.heading_rate_max_rad_s
+    alive = world.alive[:, :-1]
+    px = np.where(alive, world.pos_m[:, :-1, 0], 1e7).astype(f32)                   # dead pursuers far away
+    py = np.where(alive, world.pos_m[:, :-1, 1], 1e7).astype(f32)
+    nfz_r = np.where(world.nfz_present, world.nfz_radius_m, -1e7).astype(f32)
+    nx, ny = world.nfz_center_m[..., 0].astype(f32), world.nfz_center_m[..., 1].astype(f32)
+    # the rollouts only look at the nearest few pursuers and NFZs (the others cannot matter within the horizon)
+    near_p = np.argsort((px - ex[:, None]) ** 2 + (py - ey[:, None]) ** 2, axis=1)[:, :_E_NEAR]
+    npx, npy = np.take_along_axis(px, near_p, axis=1), np.take_along_axis(py, near_p, axis=1)
+    nfz_edge = np.hypot(nx - ex[:, None], ny - ey[:, None]) - nfz_r
+    near_k = np.argsort(nfz_edge, axis=1)[:, :_E_NEAR]
+    nnx, nny = np.take_along_axis(nx, near_k, axis=1), np.take_along_axis(ny, near_k, axis=1)
+    nnr = np.take_along_axis(nfz_r, near_k, axis=1)
+
+    dx, dy = pax - ex, pay - ey
+    D = np.hypot(dx, dy)
+    direct = np.arctan2(dy, dx)
+    phi_e = np.arctan2(-dy, -dx)                                                     # bearing of the enemy from the PA
+    frac = world.step * cfg.dt_s / cfg.time_limit_s                                 # [B] elapsed fraction
+    caution = np.clip(1.0 - (frac - _E["press_at"]) / 0.35, 0.0, 1.0)             # [B]
+
+    # --- the long dash: straight to the PA centre, checked against every pursuer all the way to the PA edge
+    s = np.linspace(0.0, 1.0, 16, dtype=f32)[1:]                                              # fractions of the way
+    run = np.maximum(D - pa_r, 0.0)[:, None] * s                                    # [B, N] metres flown
+    qx = ex[:, None] + np.cos(direct)[:, None] * run
+    qy = ey[:, None] + np.sin(direct)[:, None] * run
+    tq = run / v_max
+    reach_q = cfg.capture_radius_m + v_p * np.maximum(tq - _E["lag_s"], 0.0)
+    dq = np.hypot(qx[..., None] - px[:, None], qy[..., None] - py[:, None]) - reach_q[..., None]
+    dash_margin = dq.min(axis=(1, 2))
+    dn = np.hypot(qx[..., None] - nx[:, None], qy[..., None] - ny[:, None]) - nfz_r[:, None]
+    dash_clear = dn.min(axis=(1, 2), initial=np.inf) > cfg.danger_dist_m + 4.0
+    dash = (dash_margin > _E["dash_margin"] * caution) & dash_clear                 # [B]
+
+    # --- the aim point: the PA when the dash is open, else a stand-off point facing the widest gap
+    pd = np.where(alive, np.hypot(px - pax[:, None], py - pay[:, None]), 0.0)
+    ring = pd.max(axis=1)
+    standoff = np.clip(ring + cfg.capture_radius_m + _E["standoff_s"] * v_p, pa_r + 20.0, 250.0)
+    gap = _gap_bearing(world, phi_e)
+    # go straight at the PA when not in reach of it anyway, or when it is time to press
+    gx = pax + standoff * np.cos(gap)
+    gy = pay + standoff * np.sin(gap)
+    press = dash | (caution <= 0.0)
+    caution = np.maximum(caution, 0.02)
+    gx = np.where(press, pax, gx)
+    gy = np.where(press, pay, gy)
+    to_goal = np.arctan2(gy - ey, gx - ex)
+
+    # --- candidate manoeuvres: turn toward a heading at the full rate, then straight, at full or minimum speed
+    rel = np.linspace(-np.pi, np.pi, _E_HEADINGS, endpoint=False, dtype=f32)
+    cand_h = np.concatenate([h0[:, None] + rel[None], direct[:, None], to_goal[:, None]], axis=1)  # [B, H]
+    H = cand_h.shape[1]
+    speeds = np.array([v_max, v_min], dtype=f32)
+    S = len(speeds)
+    turn = wrap_pi(cand_h - h0[:, None])
+    t = _E_T                                   # [T]
+    head = h0[:, None, None] + np.clip(turn[..., None], -f32(w_max) * t, f32(w_max) * t)      # [B, H, T]
+    up = speeds[None, :, None] > v0[:, None, None]
+    vel = np.where(up, np.minimum(v0[:, None, None] + cfg.accel_max_m_s2 * t, speeds[None, :, None]),
+                   np.maximum(v0[:, None, None] - cfg.accel_max_m_s2 * t, speeds[None, :, None]))  # [B, S, T]
+    step_len = (vel * _E_STEP)[:, None]                                                # [B, 1, S, T]
+    tx = ex[:, None, None, None] + np.cumsum(step_len * np.cos(head)[:, :, None], axis=3)  # [B, H, S, T]
+    ty = ey[:, None, None, None] + np.cumsum(step_len * np.sin(head)[:, :, None], axis=3)
+    C = H * S
+    tx, ty = tx.reshape(B, C, -1), ty.reshape(B, C, -1)
+
+    # constraints: NFZ edges and the battlefield edge (more room when the turn is wide)
+    need = cfg.danger_dist_m + 3.0
+    rn = nnr + need                                                                  # [B, K']
+    ddx = tx[..., None] - nnx[:, None, None]
+    ddy = ty[..., None] - nny[:, None, None]
+    excess = (ddx * ddx + ddy * ddy - (rn * rn)[:, None, None]) / (2 * np.maximum(rn, 1.0))[:, None, None]
+    excess = np.where((nnr > 0)[:, None, None], excess, np.inf)                    # ~ metres beyond the margin
+    clear = excess.min(axis=(2, 3), initial=np.inf)
+    edge = np.minimum(np.minimum(tx, cfg.width_m - tx), np.minimum(ty, cfg.height_m - ty)).min(axis=2) - need
+    clearance = np.minimum(clear, edge)
+    feasible = clearance > 0.0
+
+    # inside the PA?
+    ix, iy = tx - pax[:, None, None], ty - pay[:, None, None]
+    inside = ix * ix + iy * iy < ((pa_r - 0.5) ** 2)[:, None, None]
+    T = _E_HORIZON
+    first_in = np.where(inside.any(axis=2), inside.argmax(axis=2), T)              # [B, C]
+
+    # threat: reach margin of every alive pursuer at every rollout point up to the PA
+    ddx = tx[..., None] - npx[:, None, None]
+    ddy = ty[..., None] - npy[:, None, None]
+    d_p = np.sqrt((ddx * ddx + ddy * ddy).min(axis=3))                               # [B, C, T] nearest pursuer
+    reach = cfg.capture_radius_m + v_p * np.maximum(t - _E["lag_s"], 0.0)
+    margin = d_p - reach                                                             # [B, C, T]
+    margin = np.where(np.arange(T)[None, None] <= first_in[..., None], margin, np.inf).min(axis=2)
+
+    # score
+    end_x, end_y = tx[:, :, -1], ty[:, :, -1]
+    togo = np.hypot(end_x - gx[:, None], end_y - gy[:, None])
+    togo = np.where(first_in < T, 0.0, togo)
+    cz = caution[:, None]
+    score = -togo / v_max
+    score = score + cz * _E["w_margin"] * np.minimum(margin, _E["margin_cap"])
+    score = score - cz * _E["w_danger"] * np.maximum(-margin, 0.0)
+    win = (first_in < T) & (margin > 0)
+    score = score + np.where(win, 200.0 - first_in, 0.0)
+    score = np.where(feasible, score, -1e6 + clearance)
+    best = np.argmax(score, axis=1)                                                  # [B]
+    rows = np.arange(B)
+    heading = np.zeros(world.heading_rad.shape)
+    heading[:, -1] = cand_h[rows, best // S]
+    speed = np.zeros(world.heading_rad.shape)
+    speed[:, -1] = speeds[best % S]
+    return steer(world, cfg, heading, speed)
+
+
+_E = dict(press_at=0.55, lag_s=0.0, dash_margin=2.0, standoff_s=8.0, gap_detour=0.3, w_margin=0.4,
+          margin_cap=12.0, w_danger=10.0)
+
+
+# ---------------------------------------------------------------------------------------------------------------
+# pursuit
+# ---------------------------------------------------------------------------------------------------------------
 
 def _avoid_nfz(world: World, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
     """Bend a desired unit direction [B, N, 2] at positions [B, N, 2] around nearby NFZs (go round the side the
@@ -49,73 +231,100 @@ def _keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> n
     return _unit(desired + 3.0 * (lo - hi))
 
 
-def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, A, 2]: only the last row (the enemy) is meaningful."""
-    pos = world.pos_m[:, -1:, :]                                                   # [B, 1, 2]
-    to_pa = world.pa_center_m[:, None, :] - pos
-    desired = _unit(to_pa)
-    rel = pos - world.pos_m[:, :-1, :]                                             # [B, U, 2] pursuer -> enemy
-    dist = np.linalg.norm(rel, axis=-1)
-    threat_range = 60.0
-    weight = np.clip(1.0 - dist / threat_range, 0.0, 1.0) ** 2 * world.alive[:, :-1]
-    ahead = np.sum(-rel * desired, axis=-1) > -cfg.capture_radius_m               # not yet behind the enemy
-    weight = weight * np.where(ahead, 3.0, 1.0)
-    away = (weight[..., None] * _unit(rel)).sum(axis=1, keepdims=True)
-    desired = _unit(desired + away)
-    desired = _keep_inside(cfg, pos, _avoid_nfz(world, pos, desired))
-    heading = np.zeros(world.heading_rad.shape)
-    heading[:, -1] = np.arctan2(desired[:, 0, 1], desired[:, 0, 0])
-    speed = np.full(world.heading_rad.shape, cfg.evader_speed_max_m_s)
-    return steer(world, cfg, heading, speed)
-
-
 def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
     U = world.n_pursuer_slots
+    B = world.batch_size
     pos = world.pos_m[:, :U]
-    enemy = world.pos_m[:, -1:, :]
-    v_enemy = cfg.evader_speed_max_m_s
-    v_pursuer = cfg.pursuer_speed_max_m_s
-    enemy_vel = world.speed_m_s[:, -1:, None] * np.stack(
-        [np.cos(world.heading_rad[:, -1:]), np.sin(world.heading_rad[:, -1:])], axis=-1)
-    pa = world.pa_center_m[:, None, :]
+    alive = world.alive[:, :U]
+    enemy = world.pos_m[:, -1]                                                       # [B, 2]
+    v_e = cfg.evader_speed_max_m_s
+    v_p = cfg.pursuer_speed_max_m_s
+    ratio = v_e / v_p
+    e_vel = world.speed_m_s[:, -1, None] * np.stack(
+        [np.cos(world.heading_rad[:, -1]), np.sin(world.heading_rad[:, -1])], axis=-1)  # [B, 2]
+    pa = world.pa_center_m
+    pa_r = world.pa_radius_m[:, None]
     threat = enemy - pa
-    threat_dist = np.linalg.norm(threat, axis=-1, keepdims=True)                 # [B, 1, 1]
-    threat_dir = threat / np.maximum(threat_dist, 1e-9)
-    lateral = np.stack([-threat_dir[..., 1], threat_dir[..., 0]], axis=-1)
+    D = np.linalg.norm(threat, axis=-1, keepdims=True)                               # [B, 1]
+    phi_e = np.arctan2(threat[:, 1], threat[:, 0])[:, None]                          # [B, 1]
 
-    # Guard posts: a screen across the approach line, 2 capture radii apart, ordered by slot.
-    n = np.maximum(world.n_slots, 1)[:, None]
-    slot = np.maximum(world.slot[:, :U], 0)
-    spacing = 1.6 * cfg.capture_radius_m
-    offset = (slot - (n - 1) / 2.0) * spacing                                      # [B, U]
-    guard_r = np.clip(threat_dist * (v_pursuer / (v_pursuer + v_enemy)),
-                      cfg.pa_radius_m + 2 * cfg.capture_radius_m, 0.6 * threat_dist + 1.0)
-    post = pa + guard_r * threat_dir + offset[..., None] * lateral
+    # --- guard posts on a ring around the PA, spread over an arc centred on the enemy's bearing
+    n = alive.sum(axis=1, keepdims=True)                                             # [B, 1]
+    nf = np.maximum(n, 1).astype(float)
+    ring = np.clip(pa_r + (D - pa_r) * _P["ring_frac"] / ratio, pa_r + _P["ring_min"], pa_r + _P["ring_max"])
+    arc = np.clip(_P["arc_base"] * ratio, 0.0, 2 * np.pi) * np.ones_like(ring)       # [B, 1]
+    full = arc >= 2 * np.pi - 1e-6
+    spacing = np.where(full, 2 * np.pi / nf, arc / np.maximum(nf - 1, 1))
+    first = np.where(full, 0.0, -arc / 2) * (nf > 1)
+    k = np.arange(U)[None, :]
+    post_ang = phi_e + first + spacing * k                                           # [B, U] post angles
+    post_ang = np.where(k < n, post_ang, 10.0 * np.pi)
+    # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
+    rel_p = pos - pa[:, None]
+    bearing = wrap_pi(np.arctan2(rel_p[..., 1], rel_p[..., 0]) - phi_e)               # [B, U]
+    key = np.where(alive, bearing, np.inf)
+    rank = np.argsort(np.argsort(key, axis=1, kind="stable"), axis=1, kind="stable")  # [B, U]
+    post_rel = wrap_pi(post_ang - phi_e)
+    post_order = np.argsort(np.where(k < n, post_rel, 10.0 * np.pi), axis=1, kind="stable")  # posts sorted by angle
+    shifts = np.arange(U)[:, None, None]
+    cand = (rank[None] + shifts) % np.maximum(n, 1)[None]                            # [S, B, U] index into sorted
+    post_idx = np.take_along_axis(np.broadcast_to(post_order, (U, B, U)), cand, axis=2)
+    ang = np.take_along_axis(np.broadcast_to(post_rel, (U, B, U)), post_idx, axis=2)
+    err = wrap_pi(bearing[None] - ang)
+    cost = np.where(alive[None], err ** 2, 0.0).sum(axis=2)
+    cost = np.where(shifts[:, :, 0] < n[None, :, 0], cost, np.inf)
+    best = np.argmin(cost, axis=0)
+    my_ang = np.take_along_axis(ang, best[None, :, None], axis=0)[0] + phi_e         # [B, U]
+    post = pa[:, None] + ring[..., None] * np.stack([np.cos(my_ang), np.sin(my_ang)], axis=-1)
 
-    # Intercept: lead the enemy by the time this pursuer needs to get there.
-    rel = enemy - pos
-    dist = np.linalg.norm(rel, axis=-1)                                             # [B, U]
-    t_go = dist / (v_pursuer + 0.5 * v_enemy)
-    lead = enemy + enemy_vel * t_go[..., None]
-    enemy_eta = np.maximum(threat_dist[..., 0] - cfg.pa_radius_m, 0.0) / v_enemy  # [B, 1]
-    engage = (dist < 4.0 * cfg.capture_radius_m) | (dist / v_pursuer < 0.5 * enemy_eta) & (dist < 80.0)
+    # --- intercept: earliest point of the enemy's predicted paths this pursuer reaches first
+    t = np.linspace(0.0, _P["horizon_s"], 21, dtype=np.float32)[1:]                  # [T]
+    to_pa_dir = _unit(pa - enemy)
+    path_v = e_vel[:, None] * (1 - _P["pa_w"]) + _P["pa_w"] * v_e * to_pa_dir[:, None]
+    pts = enemy[:, None, None] + np.stack([e_vel, v_e * to_pa_dir], axis=1)[:, :, None] * t[None, None, :, None]
+    # pts [B, 2 paths, T, 2]; stop each path at the PA (the enemy does not go beyond it)
+    dxy = pts[:, :, None].astype(np.float32) - pos[:, None, :, None].astype(np.float32)
+    dd = np.sqrt(dxy[..., 0] ** 2 + dxy[..., 1] ** 2)                                # [B, P, U, T]
+    ok = dd - cfg.capture_radius_m * _P["cap_frac"] <= v_p * t
+    ok &= alive[:, None, :, None]
+    can = ok.any(axis=3)                                                             # [B, P, U]
+    tfirst = np.where(can, ok.argmax(axis=3), len(t) - 1)                            # [B, P, U]
+    ip = np.take_along_axis(pts[:, :, None].repeat(U, axis=2), tfirst[..., None, None].repeat(2, axis=4), axis=3)[:, :, :, 0]
+    ip_t = t[tfirst]
+    # prefer the velocity path when it can, else the to-PA path
+    use_v = can[:, 0]
+    intercept = np.where(use_v[..., None], ip[:, 0], ip[:, 1])                       # [B, U, 2]
+    icpt_t = np.where(use_v, ip_t[:, 0], ip_t[:, 1])
+    can_any = can.any(axis=1)
+    dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)                             # [B, U]
+    engage = can_any & (icpt_t < _P["engage_s"]) | (dist < _P["close_m"])
+    # at most `max_engage` pursuers leave their posts: the ones with the earliest intercept
+    order = np.argsort(np.where(engage, icpt_t + dist * 1e-3, np.inf), axis=1, kind="stable")
+    erank = np.argsort(order, axis=1, kind="stable")
+    max_eng = np.maximum(np.ceil(nf * _P["engage_frac"]), 1)
+    engage &= (erank < max_eng) | (dist < _P["close_m"])
+    lead = np.where((dist < _P["close_m"])[..., None], enemy[:, None] + e_vel[:, None] * (dist / (v_p + v_e))[..., None], intercept)
     target = np.where(engage[..., None], lead, post)
 
     to_target = target - pos
     desired = _unit(to_target)
-    # Spread out from teammates that are too close.
+    # keep clear of teammates
     mate = pos[:, :, None, :] - pos[:, None, :, :]
     mate_d = np.linalg.norm(mate, axis=-1)
-    mate_w = np.clip(1.0 - mate_d / (2 * cfg.safe_dist_m), 0.0, 1.0) * world.alive[:, None, :U]
-    mate_w = mate_w * (1 - np.eye(U))[None]
+    mate_w = np.clip(1.0 - mate_d / (_P["mate_m"]), 0.0, 1.0) ** 2 * alive[:, None, :] * alive[:, :, None]
+    mate_w = mate_w * (1 - np.eye(U))[None] * _P["mate_w"]
     desired = _unit(desired + (mate_w[..., None] * _unit(mate)).sum(axis=2))
     desired = _keep_inside(cfg, pos, _avoid_nfz(world, pos, desired))
     heading = np.zeros(world.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
     target_dist = np.linalg.norm(to_target, axis=-1)
     speed = np.zeros(world.heading_rad.shape)
-    speed[:, :U] = np.where(engage | (target_dist > 5.0), v_pursuer, cfg.pursuer_speed_min_m_s)
+    speed[:, :U] = np.where(engage | (target_dist > 4.0), v_p, cfg.pursuer_speed_min_m_s)
     actions = steer(world, cfg, heading, speed)
     actions[:, -1] = 0.0
     return actions
+
+
+_P = dict(ring_frac=0.5, ring_min=8.0, ring_max=40.0, arc_base=1.2, horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
+          engage_s=12.0, close_m=25.0, engage_frac=0.5, mate_m=14.0, mate_w=1.5)
