@@ -24,7 +24,7 @@ def test_help_lists_the_commands():
 
 
 def test_eval_json_reports_rates_with_intervals():
-    body = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "6", "--batch", "3", "--json",
+    body = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "6", "--batch", "3", "--json", "--no-log",
                             "--n-pursuers", "4").stdout)
     assert body["episodes"] == 6
     assert set(body["by_team_size"]) == {"4"}
@@ -35,8 +35,8 @@ def test_eval_json_reports_rates_with_intervals():
 
 
 def test_eval_is_the_same_whatever_the_batch_size():
-    a = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "4", "--json").stdout)
-    b = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "1", "--json").stdout)
+    a = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "4", "--json", "--no-log").stdout)
+    b = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "1", "--json", "--no-log").stdout)
     assert a["success"] == b["success"] and a["breach"] == b["breach"]
 
 
@@ -68,3 +68,14 @@ def test_bench_sim_measures_against_the_reference(capsys):
         assert r["env_steps_per_s"] > 0 and 0 < r["ratio_to_kinematics"] < 1
         assert r["agent_steps_per_s"] == pytest.approx(7 * r["env_steps_per_s"])
     assert "ratio" in capsys.readouterr().out
+
+
+def test_eval_writes_report_and_log(tmp_path):
+    from mcap.reader import make_reader
+
+    swarm("eval", "--pursuers", "scripted", "--episodes", "3", "--out", str(tmp_path / "ev"))
+    body = json.loads((tmp_path / "ev" / "report.json").read_text())
+    assert body["episodes"] == 3
+    with open(tmp_path / "ev" / "run.mcap", "rb") as f:
+        topics = {channel.topic for _, channel, _ in make_reader(f).iter_messages()}
+    assert any("eval" in t for t in topics)

@@ -25,7 +25,8 @@ def register(subparsers) -> None:
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
     p.add_argument("--batch", type=int, default=500, help="episodes flown at once")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--out", metavar="DIR", help="also write the report (report.json) and an MCAP summary here")
+    p.add_argument("--out", metavar="DIR", help="run folder for report.json and run.mcap (default runs/eval-<time>)")
+    p.add_argument("--no-log", action="store_true", help="write no run folder")
     add_scenario_args(p)
     p.set_defaults(func=run)
 
@@ -51,8 +52,10 @@ def run(args: argparse.Namespace) -> int:
                           progress=bar.update)
     body = report.to_dict()
     body["pursuers"], body["evader"] = pursuer_spec, args.evader
-    if args.out:
-        _write(args, cfg, body, pursuer_spec)
+    if not args.no_log:
+        folder = _write(args, cfg, body, pursuer_spec)
+        if not args.json:
+            print(f"report: {folder / 'report.json'}  log: {folder / 'run.mcap'}")
     if args.json:
         print(json.dumps(body, indent=2, default=float))
         return 0
@@ -74,14 +77,14 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write(args, cfg, body: dict, pursuer_spec: str) -> None:
+def _write(args, cfg, body: dict, pursuer_spec: str):
     from pathlib import Path
 
     from logs.metadata import run_metadata
     from logs.runlog import RunLog
+    from swarm.common import run_dir
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = run_dir("eval", args.out)
     (out / "report.json").write_text(json.dumps(body, indent=2, default=float))
     meta = run_metadata("eval", cfg, seed=args.seed, policy=pursuer_spec,
                         checkpoint_path=pursuer_spec if Path(pursuer_spec).is_file() else None)
@@ -90,3 +93,4 @@ def _write(args, cfg, body: dict, pursuer_spec: str) -> None:
                                     for m in ("success", "defended", "breach")}, "episodes": v["episodes"]}
                 for k, v in body["by_team_size"].items()]
         log.log_eval("eval", rows)
+    return out
