@@ -260,3 +260,15 @@ def test_forced_disarm_in_flight_loses_the_vehicle(serve):
     c.recv("STATUSTEXT", lambda m: "lost" in m.text)
     assert not sitl.world().alive[0, 0] and sitl.world().alive[0, 1]
     assert c.recv("HEARTBEAT", lambda m: m.system_status == M.MAV_STATE_FLIGHT_TERMINATION)
+
+
+def test_lockstep_silent_client_cannot_stall(serve):
+    sitl = serve(lockstep=True, lockstep_timeout_s=0.05, speedup=50, n_pursuers=1)
+    c = connect(sitl)
+    c.arm(), c.set_mode_guided()
+    c.recv("STATUSTEXT", lambda m: "started" in m.text)
+    c.velocity_yaw(1, 1.0, 0.0, 0.0)                    # one setpoint, then silence
+    deadline = time.monotonic() + 5
+    while int(sitl.world().step[0]) < 8 and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert int(sitl.world().step[0]) >= 8 and sitl.stats()["lockstep_timeouts"] >= 5
