@@ -190,7 +190,7 @@ class Trainer:
                               "captured": float((outcome[demo_rows] == Outcome.CAPTURED).mean())}
         captured = outcome == Outcome.CAPTURED
         learner = ~demo_rows
-        return {"fitness": fit, "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
+        return {"fitness": fit, "success_all": float(captured[learner].mean()), "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
                 "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
 
     def _pursuer_actions(self, flats: torch.Tensor, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
@@ -277,6 +277,7 @@ class Trainer:
         record = {"generation": self.generation + 1, "episodes": self.episodes_done, "env_steps": self.env_steps,
                   "grad_steps": self.grad_steps, "charts/fitness_td3": fit_td3,
                   "charts/success_td3": float(roll["captured"][-1]), "charts/defended": roll["defended"],
+                  "charts/success_all": roll["success_all"],
                   "charts/steps": roll["steps"]}
         if k:
             captured = roll["captured"][:k].copy()

@@ -1,0 +1,202 @@
+"""The paper's comparison on our world: TD3, GA-TD3 and GM-TD3 with the same episode budget, several seeds.
+
+- Fig. 19 analogue: training success rate (captures among all learner episodes of a generation, smoothed)
+  against training episodes.
+- Fig. 20 analogue: capture rate of each run's shipped actor against the enemy/pursuer speed ratio, on held-out
+  evaluation seeds, with the scripted pursuit baseline; counts pooled over training seeds, 95% Wilson intervals.
+Writes PNG plots and a markdown table into `out_dir` (docs/ by default). Trained runs are cached in `runs_dir`
+(a run whose config matches and that finished is not trained again).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import platform
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from sim.evaluate import Rate, evaluate
+from policies import checkpoint as ckpt
+from policies import scripted
+from policies.config import TrainConfig
+from policies.train import METRICS_FILE, train
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    algos: tuple = ("td3", "ga-td3", "gm-td3")
+    seeds: tuple = (0, 1, 2)
+    episodes: int = 3000                  # training episodes per run (the paper's 3000)
+    evader: str = "scripted"              # enemy during training (and evaluation): scripted | td3 (co-trained)
+    speed_ratios: tuple = (1.0, 1.4, 2.0, 3.0, 4.0)
+    eval_episodes: int = 200              # per algorithm, seed and ratio
+    eval_seed: int = 20_000               # held out: training draws its own worlds, validation uses 10_000
+    train: dict = field(default_factory=dict)   # TrainConfig overrides shared by every run
+    out_dir: str = "docs"
+    runs_dir: str = "runs/experiment"
+
+    @classmethod
+    def reduced(cls) -> "ExperimentConfig":
+        """A quick look: one seed, a short budget, fewer evaluation episodes."""
+        return cls(seeds=(0,), episodes=400, eval_episodes=60, speed_ratios=(1.4, 2.0, 4.0))
+
+
+def run_config(exp: ExperimentConfig, algo: str, seed: int) -> TrainConfig:
+    return TrainConfig.from_dict({**exp.train, "algo": algo, "seed": seed, "episodes": exp.episodes,
+                                  "evader": exp.evader})
+
+
+def _trained(out: Path, cfg: TrainConfig) -> bool:
+    cfg_file, done = out / "config.json", out / "pursuer.ckpt"
+    if not (cfg_file.exists() and done.exists()):
+        return False
+    from policies.config import algo_preset
+    return json.loads(cfg_file.read_text()) == json.loads(json.dumps(algo_preset(cfg).to_dict()))
+
+
+def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) -> Path:
+    runs, out_dir = Path(exp.runs_dir), Path(exp.out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    curves: dict[str, list[np.ndarray]] = {a: [] for a in exp.algos}
+    wall: dict[str, list[float]] = {a: [] for a in exp.algos}
+    rates: dict[str, dict[float, list[int]]] = {}
+    base = TrainConfig.from_dict(exp.train)
+    scenario = base.scenario_config()
+    for algo in exp.algos:
+        rates[algo] = {r: [0, 0, 0] for r in exp.speed_ratios}   # captured, defended, episodes
+        for seed in exp.seeds:
+            cfg = run_config(exp, algo, seed)
+            out = runs / f"{algo}-s{seed}"
+            if _trained(out, cfg):
+                log(f"{out}: already trained, reusing")
+            else:
+                log(f"training {algo} seed {seed} -> {out}")
+                train(cfg, out, log=log)
+            metrics = [json.loads(x) for x in (out / METRICS_FILE).read_text().splitlines()]
+            curves[algo].append(np.array([[m["episodes"], m["charts/success_all"]] for m in metrics]))
+            wall[algo].append(metrics[-1]["time/wall_s"])
+            policy = ckpt.load_actor_policy(out / "pursuer.ckpt", scenario)
+            for ratio in exp.speed_ratios:
+                sc = scenario.replace(speed_ratio=ratio)
+                rep = evaluate(sc, policy, _evader(exp, out, sc), exp.eval_episodes, exp.eval_seed)
+                cell = rates[algo][ratio]
+                cell[0] += rep.success.count
+                cell[1] += rep.defended.count
+                cell[2] += rep.episodes
+                log(f"  {algo} s{seed} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+    baseline = {}
+    for ratio in exp.speed_ratios:
+        sc = scenario.replace(speed_ratio=ratio)
+        n = exp.eval_episodes * len(exp.seeds)
+        rep = evaluate(sc, scripted.pursuers, _evader(exp, None, sc), n, exp.eval_seed)
+        baseline[ratio] = [rep.success.count, rep.defended.count, rep.episodes]
+        log(f"  scripted ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+    _plot_curves(curves, out_dir / "fig19_success_vs_episodes.png")
+    _plot_ratios(rates, baseline, exp.speed_ratios, out_dir / "fig20_success_vs_speed_ratio.png")
+    table = _table(exp, rates, baseline, wall)
+    path = out_dir / "EXPERIMENT_PAPER.md"
+    path.write_text(table)
+    return path
+
+
+def _evader(exp: ExperimentConfig, run: Path | None, sc) -> Callable:
+    """The enemy the runs trained against: scripted, or (co-trained) each run's own enemy; the scripted
+    baseline meets the scripted enemy in both cases."""
+    if exp.evader == "td3" and run is not None:
+        return ckpt.load_actor_policy(run / "evader.ckpt", sc)
+    return scripted.evader
+
+
+def _smooth(y: np.ndarray, width: int = 5) -> np.ndarray:
+    if len(y) < width:
+        return y
+    kernel = np.ones(width) / width
+    return np.convolve(np.pad(y, (width // 2, width - 1 - width // 2), mode="edge"), kernel, mode="valid")
+
+
+def _plot_curves(curves: dict, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for algo, runs in curves.items():
+        if not runs:
+            continue
+        grid = np.linspace(0, min(r[-1, 0] for r in runs), 60)
+        ys = np.array([np.interp(grid, r[:, 0], _smooth(r[:, 1])) for r in runs])
+        ax.plot(grid, 100 * ys.mean(0), label=f"{algo} ({len(runs)} seeds)")
+        if len(runs) > 1:
+            ax.fill_between(grid, 100 * ys.min(0), 100 * ys.max(0), alpha=0.2)
+    ax.set_xlabel("training episodes")
+    ax.set_ylabel("training capture rate (%)")
+    ax.set_title("Capture rate during training (cf. paper Fig. 19)")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_ratios(rates: dict, baseline: dict, ratios: tuple, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 4))
+    series = {**rates, "scripted baseline": baseline}
+    for name, cells in series.items():
+        r = [Rate.of(cells[x][0], cells[x][2]) for x in ratios]
+        y = np.array([c.rate for c in r]) * 100
+        err = np.array([[c.rate - c.ci95[0], c.ci95[1] - c.rate] for c in r]).T * 100
+        ax.errorbar(ratios, y, yerr=err, marker="o", capsize=3, label=name,
+                    linestyle="--" if name == "scripted baseline" else "-")
+    ax.set_xlabel("enemy / pursuer maximum speed")
+    ax.set_ylabel("capture rate (%), 95% Wilson")
+    ax.set_title("Capture rate vs speed ratio (cf. paper Fig. 20)")
+    ax.set_ylim(0, 100)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict) -> str:
+    when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    lines = [
+        "# The paper's comparison on our world (`swarm experiment paper`)",
+        "",
+        f"Measured {when} on {platform.machine()} ({_cpus()} CPU cores, shared), training seeds "
+        f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {exp.evader}. "
+        f"Evaluation: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
+        f"(counts pooled over seeds), 3-6 pursuers, scenario defaults otherwise. Capture = success; "
+        "defended = no breach (capture, time limit or the enemy lost).",
+        "",
+        "![training curves](fig19_success_vs_episodes.png) ![speed ratio](fig20_success_vs_speed_ratio.png)",
+        "",
+        "| policy | mean training wall time | " + " | ".join(f"ratio {r}: capture / defended" for r in exp.speed_ratios) + " |",
+        "|---|---|" + "---|" * len(exp.speed_ratios),
+    ]
+    for name, cells in {**rates, "scripted baseline": baseline}.items():
+        t = f"{np.mean(wall[name]) / 60:.1f} min" if name in wall and wall[name] else "-"
+        row = [f"{_pct(Rate.of(cells[r][0], cells[r][2]))} / {_pct(Rate.of(cells[r][1], cells[r][2]))}"
+               for r in exp.speed_ratios]
+        lines.append(f"| {name} | {t} | " + " | ".join(row) + " |")
+    lines += ["", f"Config: `{json.dumps(dataclasses.asdict(exp))}`", ""]
+    return "\n".join(lines)
+
+
+def _pct(r: Rate) -> str:
+    return f"{100 * r.rate:.0f}% [{100 * r.ci95[0]:.0f}-{100 * r.ci95[1]:.0f}] (n={r.episodes})"
+
+
+def _cpus() -> int:
+    import os
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 0)

@@ -1,0 +1,75 @@
+"""`swarm experiment paper`: the paper's comparison (Fig. 19, Fig. 20) on our world.
+
+    swarm experiment paper --reduced                 # a quick look: 1 seed, 400 episodes, 60 eval episodes
+    swarm experiment paper --seeds 0 1 2 --episodes 3000 --eval-episodes 500
+
+Trains TD3, GA-TD3 and GM-TD3 with the same episode budget for each seed (runs cached under --runs), evaluates
+each run's pursuer policy and the scripted pursuit baseline at several speed ratios on held-out seeds, and writes
+`fig19_success_vs_episodes.png`, `fig20_success_vs_speed_ratio.png` and `EXPERIMENT_PAPER.md` into --out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from sim.config import ConfigError
+from policies.checkpoint import CheckpointError
+from policies.config import ALGOS, TrainConfig
+from policies.experiment import ExperimentConfig, run_experiment
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("experiment", help="reproduce the paper's comparisons (plots + table into docs/)",
+                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("name", choices=["paper"], help="which experiment")
+    p.add_argument("--reduced", action="store_true", help="a quick, small version")
+    p.add_argument("--algos", nargs="+", choices=ALGOS, help="algorithms (default all three)")
+    p.add_argument("--seeds", nargs="+", type=int, help="training seeds")
+    p.add_argument("--episodes", type=int, help="training episodes per run")
+    p.add_argument("--evader", choices=["scripted", "td3"], help="enemy during training (default scripted)")
+    p.add_argument("--ratios", nargs="+", type=float, help="speed ratios to evaluate")
+    p.add_argument("--eval-episodes", type=int, help="evaluation episodes per run and ratio")
+    p.add_argument("--config", type=Path, help="TOML training config shared by every run")
+    p.add_argument("--out", type=Path, help="where plots and the table go (default docs/)")
+    p.add_argument("--runs", type=Path, help="where the training runs go (default runs/experiment)")
+    p.set_defaults(func=run)
+
+
+def build_config(args: argparse.Namespace) -> ExperimentConfig:
+    exp = ExperimentConfig.reduced() if args.reduced else ExperimentConfig()
+    changes = {"algos": tuple(args.algos) if args.algos else None, "seeds": tuple(args.seeds) if args.seeds else None,
+               "episodes": args.episodes, "evader": args.evader,
+               "speed_ratios": tuple(args.ratios) if args.ratios else None, "eval_episodes": args.eval_episodes,
+               "out_dir": str(args.out) if args.out else None, "runs_dir": str(args.runs) if args.runs else None}
+    exp = dataclasses.replace(exp, **{k: v for k, v in changes.items() if v is not None})
+    if args.config:
+        train = TrainConfig.load(args.config).to_dict()
+        default = TrainConfig().to_dict()
+        exp = dataclasses.replace(exp, train=_diff(train, default))
+    return exp
+
+
+def _diff(cfg: dict, default: dict) -> dict:
+    out = {}
+    for k, v in cfg.items():
+        if isinstance(v, dict) and isinstance(default.get(k), dict):
+            sub = _diff(v, default[k]) if k != "scenario" else v
+            if sub:
+                out[k] = sub
+        elif v != default.get(k) and k not in ("algo", "seed", "episodes", "evader"):
+            out[k] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarm.cli import UserError
+
+    try:
+        exp = build_config(args)
+        path = run_experiment(exp)
+    except (ConfigError, CheckpointError) as err:
+        raise UserError(str(err)) from None
+    print(f"wrote {path}")
+    return 0
