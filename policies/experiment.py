@@ -53,7 +53,7 @@ def run_config(exp: ExperimentConfig, algo: str, seed: int) -> TrainConfig:
 
 
 def _trained(out: Path, cfg: TrainConfig) -> bool:
-    cfg_file, done = out / "config.json", out / "pursuer.ckpt"
+    cfg_file, done = out / "config.json", out / "pursuer.pt"
     if not (cfg_file.exists() and done.exists()):
         return False
     from policies.config import algo_preset
@@ -81,7 +81,7 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
             metrics = [json.loads(x) for x in (out / METRICS_FILE).read_text().splitlines()]
             curves[algo].append(np.array([[m["episodes"], m["charts/success_all"]] for m in metrics]))
             wall[algo].append(metrics[-1]["time/wall_s"])
-            policy = ckpt.load_actor_policy(out / "pursuer.ckpt", scenario)
+            policy = ckpt.load_actor_policy(out / "pursuer.pt", scenario)
             for ratio in exp.speed_ratios:
                 sc = scenario.replace(speed_ratio=ratio)
                 rep = evaluate(sc, policy, _evader(exp, out, sc), exp.eval_episodes, exp.eval_seed)
@@ -109,7 +109,7 @@ def _evader(exp: ExperimentConfig, run: Path | None, sc) -> Callable:
     """The enemy the runs trained against: scripted, or (co-trained) each run's own enemy; the scripted
     baseline meets the scripted enemy in both cases."""
     if exp.evader == "td3" and run is not None:
-        return ckpt.load_actor_policy(run / "evader.ckpt", sc)
+        return ckpt.load_actor_policy(run / "evader.pt", sc)
     return scripted.evader
 
 

@@ -40,7 +40,7 @@ from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_,
 from policies.replay import GeneticMemory, ReplayBuffer
 from policies.td3 import TD3Agent, td3_update
 
-STATE_FILE = "state.ckpt"
+STATE_FILE = "state.pt"
 METRICS_FILE = "metrics.jsonl"
 
 
@@ -382,21 +382,21 @@ class Trainer:
                 "episodes": self.episodes_done, "env_steps": self.env_steps}
         paths = {}
         for name, actor in self.candidates().items():
-            paths[name] = ckpt.save(out / f"pursuer_{name}.ckpt",
+            paths[name] = ckpt.save(out / f"pursuer_{name}.pt",
                                     ckpt.actor_payload(actor, "pursuer", self.scenario, {**meta, "candidate": name}))
         if champion is not None:
             name, actor, scores = champion
-            paths["pursuer"] = ckpt.save(out / "pursuer.ckpt", ckpt.actor_payload(
+            paths["pursuer"] = ckpt.save(out / "pursuer.pt", ckpt.actor_payload(
                 actor, "pursuer", self.scenario, {**meta, "candidate": name, "validation": scores}))
         if self.enemy is not None:
-            paths["evader"] = ckpt.save(out / "evader.ckpt", ckpt.actor_payload(self.enemy.actor, "evader",
+            paths["evader"] = ckpt.save(out / "evader.pt", ckpt.actor_payload(self.enemy.actor, "evader",
                                                                                 self.scenario, meta))
         return paths
 
 
 def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[[dict], None] | None = None,
           log: Callable[[str], None] = print) -> Trainer:
-    """Run (or resume) a training run into `out`: metrics.jsonl, state.ckpt, actor checkpoints."""
+    """Run (or resume) a training run into `out`: metrics.jsonl, state.pt, actor checkpoints."""
     torch.set_num_threads(cfg.torch_threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -3,9 +3,9 @@
     swarm train --algo gm-td3 --episodes 3000 --seed 0 --out runs/gm-td3-s0
     swarm train --out runs/gm-td3-s0 --resume          # continue a killed run (same result as uninterrupted)
 
-The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `state.ckpt` (resumable, every
-`checkpoint_every` generations) and actor checkpoints `pursuer.ckpt` (the champion: elite or TD3 actor, whichever
-captures more on validation episodes), `pursuer_elite.ckpt`, `pursuer_td3.ckpt`, `evader.ckpt` (co-trained enemy).
+The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `state.pt` (resumable, every
+`checkpoint_every` generations) and actor checkpoints `pursuer.pt` (the champion: elite or TD3 actor, whichever
+captures more on validation episodes), `pursuer_elite.pt`, `pursuer_td3.pt`, `evader.pt` (co-trained enemy).
 """
 
 from __future__ import annotations
@@ -88,5 +88,5 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     print(f"{out}: {trainer.generation} generations, {trainer.episodes_done} episodes, "
-          f"{trainer.env_steps} env steps, {trainer.grad_steps} gradient steps; pursuer policy {out / 'pursuer.ckpt'}")
+          f"{trainer.env_steps} env steps, {trainer.grad_steps} gradient steps; pursuer policy {out / 'pursuer.pt'}")
     return 0

@@ -1,0 +1,111 @@
+"""Tiny end-to-end runs: resume equals an uninterrupted run; `swarm train` for each algorithm."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from policies import checkpoint as ckpt
+from policies.config import TrainConfig
+from policies.evolution import EvoConfig
+from policies.train import Trainer, train
+
+TINY = {
+    "episodes": 9, "worlds_per_individual": 1, "td3_worlds": 1, "grad_steps_per_generation": 6,
+    "warmup_transitions": 32, "replay_capacity": 4000, "checkpoint_every": 1, "validation_episodes": 4,
+    "evo": {"population_size": 2, "memory_capacity": 64, "sensitivity_samples": 16, "mmd_steps": 2,
+            "mmd_batch_size": 16},
+    "td3": {"batch_size": 16},
+    "scenario": {"time_limit_s": 20.0, "n_pursuers_min": 2, "n_pursuers_max": 3},
+}
+
+TINY_TOML = """
+[train]
+episodes = 6
+worlds_per_individual = 1
+td3_worlds = 1
+grad_steps_per_generation = 4
+warmup_transitions = 16
+replay_capacity = 2000
+validation_episodes = 2
+[evo]
+population_size = 2
+memory_capacity = 32
+sensitivity_samples = 8
+mmd_steps = 2
+mmd_batch_size = 8
+[td3]
+batch_size = 8
+[scenario]
+time_limit_s = 10.0
+n_pursuers_min = 2
+n_pursuers_max = 3
+"""
+
+
+def tiny(algo="gm-td3", **kw):
+    return TrainConfig.from_dict({**TINY, "algo": algo, **kw})
+
+
+def test_resume_equals_uninterrupted(tmp_path):
+    cfg = tiny(evader="td3")
+    full = train(cfg, tmp_path / "full", log=lambda s: None)
+    part_cfg = tiny(evader="td3", episodes=3 * 2)        # stops after 2 generations (3 worlds each)...
+    train(part_cfg, tmp_path / "part", log=lambda s: None)
+    state = ckpt.load(tmp_path / "part" / "state.pt")
+    state["config"] = cfg.to_dict()                      # ...as if the full run had been killed there
+    ckpt.save(tmp_path / "part" / "state.pt", state)
+    resumed = train(cfg, tmp_path / "part", resume=True, log=lambda s: None)
+    assert resumed.generation == full.generation == 3
+    assert torch.equal(resumed.pop, full.pop)
+    for a, b in zip(resumed.pursuer.critic.parameters(), full.pursuer.critic.parameters()):
+        assert torch.equal(a, b)
+    for a, b in zip(resumed.enemy.actor.parameters(), full.enemy.actor.parameters()):
+        assert torch.equal(a, b)
+    m_full = [json.loads(x) for x in (tmp_path / "full" / "metrics.jsonl").read_text().splitlines()]
+    m_res = [json.loads(x) for x in (tmp_path / "part" / "metrics.jsonl").read_text().splitlines()]
+    strip = lambda m: {k: v for k, v in m.items() if not k.startswith("time/") and "per_s" not in k}
+    assert [strip(m) for m in m_full] == [strip(m) for m in m_res]
+
+
+def test_resume_refuses_a_changed_config(tmp_path):
+    train(tiny(evader="scripted", episodes=3), tmp_path / "r", log=lambda s: None)
+    with pytest.raises(ckpt.CheckpointError, match="different config"):
+        train(tiny(evader="scripted", episodes=3, seed=5), tmp_path / "r", resume=True, log=lambda s: None)
+
+
+def test_dead_and_absent_pursuers_add_no_transitions():
+    t = Trainer(tiny(evader="scripted"))
+    t.rollout()
+    n = len(t.replay)
+    assert n > 0
+    # every stored observation came from an alive pursuer: alive UAVs never observe all zeros
+    assert (np.abs(t.replay.obs[:n]).sum(axis=1) > 0).all()
+
+
+def test_unknown_keys_are_errors():
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="unknown key"):
+        TrainConfig.from_dict({"episode": 3})
+    with pytest.raises(ConfigError, match="unknown key"):
+        TrainConfig.from_dict({"evo": {"beta": 1.0}})
+    with pytest.raises(ConfigError, match="algo"):
+        TrainConfig(algo="ppo")
+
+
+@pytest.mark.parametrize("algo", ["td3", "ga-td3", "gm-td3"])
+def test_swarm_train_end_to_end(tmp_path, algo):
+    conf = tmp_path / "tiny.toml"
+    conf.write_text(TINY_TOML)
+    out = tmp_path / algo
+    cmd = [sys.executable, "-m", "swarm.cli", "train", "--algo", algo, "--config", str(conf), "--out", str(out),
+           "--evader", "scripted", "--seed", "3", "--no-progress"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=Path(__file__).parents[2])
+    assert res.returncode == 0, res.stderr
+    assert (out / "pursuer.pt").exists() and (out / "state.pt").exists()
+    lines = (out / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) >= 2 and "charts/env_steps_per_s" in json.loads(lines[-1])
