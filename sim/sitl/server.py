@@ -68,17 +68,21 @@ class SitlOptions:
 
 class Sitl:
     """Serve one world. `evader` flies the enemy; `world_factory(k)` gives episode k's world (B = 1); the
-    default samples it from `np.random.default_rng(seed + k)` with `n_pursuers` pursuers, as the env does."""
+    default samples it from `np.random.default_rng(seed + k)` with `n_pursuers` pursuers, as the env does.
+    Hooks (called in the serving thread): `on_step(episode, step_result, sim_time_s)` after every world step,
+    `on_episode_end(episode)` when an episode ends."""
 
     def __init__(self, cfg: ScenarioConfig, options: SitlOptions, evader: Policy,
                  world_factory: Callable[[int], World] | None = None,
-                 on_episode_end: Callable[[Episode], None] | None = None):
+                 on_episode_end: Callable[[Episode], None] | None = None,
+                 on_step: Callable[[Episode, object, float], None] | None = None):
         if world_factory is None and not 1 <= options.n_pursuers <= cfg.n_pursuers_max:
             raise SitlError(f"n_pursuers = {options.n_pursuers} must be in [1, {cfg.n_pursuers_max}] "
                             f"(the scenario's n_pursuers_max)")
         self.cfg, self.options, self.evader = cfg, options, evader
         self.world_factory = world_factory or self._sample_world
         self.on_episode_end = on_episode_end
+        self.on_step = on_step
         self.clock = (LockstepClock(cfg.dt_s, options.lockstep_timeout_s, options.speedup) if options.lockstep
                       else RealTimeClock(cfg.dt_s, options.speedup))
         self.selector = selectors.DefaultSelector()
@@ -224,6 +228,8 @@ class Sitl:
             if result.lost[0, v.index]:
                 v.mark_lost(_loss_reason(result, v.index))
         self.counters["steps"] += 1
+        if self.on_step is not None:
+            self.on_step(ep, result, (now_us + self.clock.dt_us) / 1e6)
         if ep.outcome is not Outcome.RUNNING:
             self._end_episode(ep)
 

@@ -39,6 +39,8 @@ def register(subparsers) -> None:
                    help="address to listen on (default 127.0.0.1; anything else exposes the vehicles)")
     p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON[,ALT]",
                    help="geodetic origin of the world's south-west corner (deg, deg, m AMSL)")
+    from swarm.common import add_log_args
+    add_log_args(p)
     p.set_defaults(func=run)
 
 
@@ -99,14 +101,25 @@ def run(args: argparse.Namespace) -> int:
     except PolicySpecError as err:
         raise UserError(str(err)) from None
 
-    def report(ep) -> None:
-        print(f"episode {ep.index} (seed {args.seed + ep.index}): {ep.outcome.name} after "
-              f"{int(ep.world.step[0])} steps", flush=True)
+    from swarm.common import open_run_log
 
-    sitl = Sitl(cfg, options, evader, on_episode_end=report)
+    log, folder = open_run_log(args, "sitl", cfg, args.seed, policy=f"evader={args.evader}")
+
+    def report(ep) -> None:
+        line = f"episode {ep.index} (seed {args.seed + ep.index}): {ep.outcome.name} after {int(ep.world.step[0])} steps"
+        print(line, flush=True)
+        if log is not None:
+            log.log_text(line, name="sitl")
+
+    def log_step(ep, result, sim_time_s: float) -> None:
+        log.log_world(ep.world, cfg, sim_time_s=sim_time_s, rewards=result.rewards)
+
+    sitl = Sitl(cfg, options, evader, on_episode_end=report, on_step=None if log is None else log_step)
     try:
         endpoints = sitl.open()
     except SitlError as err:
+        if log is not None:
+            log.close(f"failed: {err}")
         raise UserError(str(err)) from None
     flavor = "PX4" if args.px4 else "ArduPilot copter"
     clock = "lockstep" if args.lockstep else f"real time x{args.speedup:g}"
@@ -115,14 +128,21 @@ def run(args: argparse.Namespace) -> int:
         extra = f"  streams to {ep['udp']}" if "udp" in ep else ""
         print(f"  vehicle sysid {ep['sysid']}: {ep['tcp']}{extra}")
     print(flush=True)
+    status = "completed"
     try:
         sitl.serve()
     except KeyboardInterrupt:
         sitl.stop()
+        status = "interrupted"
         print("swarm sitl: stopped")
+    finally:
+        if log is not None:
+            log.close(status)
     stats = sitl.stats()
     bad = {k: v for k, v in stats.items() if k in ("bad_frame", "unknown_message", "bad_setpoint", "other_target",
                                                     "refused_command") and v}
     print(f"swarm sitl: {stats.get('steps', 0)} world steps, {len(sitl.episodes_done)} episodes"
           + (f"; refused or bad input: {bad}" if bad else ""))
+    if log is not None:
+        print(f"swarm sitl: log {folder / 'run.mcap'}")
     return 0
