@@ -47,14 +47,14 @@ def _progress_goal(world: World) -> np.ndarray:
 def rewards(before: World, after: World, geom_after: Geometry, events: Events, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A] reward of every UAV for the step from `before` to `after`."""
     U = before.n_pursuer_slots
-    dist = geom_after.agent_dist_m                                                   # [B, A, A]
+    dist = geom_after.agent_dist_m                                                   # [B, A, A] view
     terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward    # [B], pursuers' view
 
     # Danger (eq. 27) for everyone at once: pursuers against teammates and NFZ edges, the enemy against pursuers
     # and NFZ edges. The pursuer-enemy pair is not a danger to the pursuer (coming close is the point).
-    pair = dist.copy()
-    pair[:, :U, -1] = np.inf
-    danger = _danger(np.concatenate([pair, geom_after.nfz_edge_dist_m], axis=2), cfg)        # [B, A]
+    pair = geom_after.dist_m.copy()                                                  # agents, then NFZ edges
+    pair[:, :U, U] = np.inf
+    danger = _danger(pair, cfg)                                                      # [B, A]
 
     # Progress (eq. 26, eq. 30): pursuers toward the enemy, the enemy toward the PA.
     d_before = _hypot(before.pos_m - _progress_goal(before))

@@ -34,25 +34,22 @@ def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
     n_agents = world.n_agents
     hx = np.cos(world.heading_rad)[:, :, None]
     hy = np.sin(world.heading_rad)[:, :, None]
-    # Offsets to each object: agents, then NFZ centres (an NFZ is seen along the bearing to its centre).
-    dx = np.concatenate([geom.agent_dx_m, geom.nfz_dx_m], axis=2)                                 # [B, A, A+K]
-    dy = np.concatenate([geom.agent_dy_m, geom.nfz_dy_m], axis=2)
-    dist = np.concatenate([geom.agent_dist_m, np.maximum(geom.nfz_edge_dist_m, 0.0)], axis=2)
-    norm = np.concatenate([geom.agent_dist_m, geom.nfz_center_dist_m], axis=2)
+    dx, dy = geom.dx_m, geom.dy_m                                                                  # [B, A, A+K]
     forward = dx * hx + dy * hy
-    # Inside the fan: the angle off the nose is at most the half-angle, i.e. cos(off) >= cos(half).
-    seen = (dist <= cfg.radar_range_m) & (forward >= norm * np.cos(cfg.radar_half_angle_rad))
+    # Inside the fan: the angle off the nose is at most the half-angle, i.e. cos(off) >= cos(half). An NFZ is
+    # seen at its nearest edge point, which lies along the bearing to its centre.
+    seen = (geom.dist_m <= cfg.radar_range_m) & (forward >= geom.centre_dist_m * np.cos(cfg.radar_half_angle_rad))
     seen &= world.alive[:, :, None]
-    key = np.where(seen, dist, np.inf)
+    key = np.where(seen, geom.dist_m, np.inf)
     n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, key.shape[2])
     order = np.argsort(key, axis=2, kind="stable")[:, :, :n_keep]
     rows = np.arange(key.shape[0])[:, None, None], np.arange(n_agents)[None, :, None]
     d = key[rows[0], rows[1], order]
     valid = d < np.inf
-    d = np.where(valid, d, 0.0)
+    d = np.where(valid, np.maximum(d, 0.0), 0.0)
     fwd = forward[rows[0], rows[1], order]
     ox, oy = dx[rows[0], rows[1], order], dy[rows[0], rows[1], order]
-    left = ox * hy - oy * hx                       # = -(h x d): positive when the object is to the right
+    left = ox * hy - oy * hx                         # = -(h x d): positive when the object is to the right
     b = np.where(valid, np.arctan2(left, fwd), 0.0)  # beta = alpha - phi
     is_nfz = valid & (order >= n_agents)
     if n_keep < N_TRACK_SLOTS:  # fewer trackable objects (or tracks) than slots: pad with zeros
@@ -66,7 +63,7 @@ def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple
     M = comm_max_neighbours (at most U - 1)."""
     U = world.n_pursuer_slots
     m = min(cfg.comm_max_neighbours, max(U - 1, 0))
-    dist = geom.agent_dist_m[:, :U, :U]
+    dist = geom.dist_m[:, :U, :U]
     key = np.where(dist <= cfg.comm_range_m, dist, np.inf)
     order = np.argsort(key, axis=2, kind="stable")[:, :, :m]
     valid = key[np.arange(key.shape[0])[:, None, None], np.arange(U)[None, :, None], order] < np.inf
