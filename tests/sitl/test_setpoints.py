@@ -74,3 +74,23 @@ def test_nan_in_ignored_fields_is_fine():
 
 def test_hold_circles_at_min_speed():
     assert sp.hold_action(2.0, 1.0, 0.5, 0.5) == (pytest.approx(-2.0), 0.5)
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+import numpy as np  # noqa: E402
+
+from sim import frames  # noqa: E402
+
+
+@settings(max_examples=300, deadline=None)
+@given(v=st.floats(1.0, 2.5), heading=st.floats(-math.pi, math.pi), a=st.floats(-1.0, 1.0),
+       rate=st.floats(-math.pi / 6, math.pi / 6), dt=st.sampled_from([0.1, 0.5, 1.0]))
+def test_integrated_velocity_yaw_gives_back_the_action(v, heading, a, rate, dt):
+    """A client integrating (a, rate) over one step and sending velocity + yaw (float32 on the wire) makes the
+    SITL apply the same (a, rate), to float32 rounding."""
+    v_next, h_next = v + a * dt, heading + rate * dt
+    vel_ned = frames.enu_to_ned(frames.velocity_enu(v_next, h_next))
+    yaw = float(frames.heading_enu_to_yaw_ned(h_next))
+    wire = [float(np.float32(x)) for x in (*vel_ned, yaw)]
+    got = sp.to_action(sp.decode(msg(0x09C7, vx=wire[0], vy=wire[1], yaw=wire[2])), v, heading, dt)
+    assert got[0] == pytest.approx(a, abs=1e-5 / dt) and got[1] == pytest.approx(rate, abs=1e-5 / dt)

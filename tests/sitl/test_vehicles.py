@@ -12,6 +12,7 @@ from policies.scripted import evader
 from sim.sitl.modes import Flavor
 from sim.step import step
 from sim.sitl.wire import mavlink as M
+from sim.sitl.wire import new_codec
 from tests.sitl.client import Client
 
 
@@ -206,8 +207,6 @@ def test_udp_streams_and_takes_commands(serve):
     listener.settimeout(5)
     port = listener.getsockname()[1]
     sitl = serve(speedup=10, udp=True, udp_base_port=port, udp_local_base_port=0, n_pursuers=1)
-    codec = Client.__new__(Client)
-    from sim.sitl.wire import new_codec
     codec = new_codec(255, 190)
     seen, sitl_addr = set(), None
     deadline = time.monotonic() + 5
