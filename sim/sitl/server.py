@@ -384,6 +384,15 @@ class Sitl:
         out["late_ticks"] = self.clock.late_ticks
         return dict(out)
 
+    def silence(self, sysid: int, silent: bool = True) -> None:
+        """Fault injection (any thread): vehicle `sysid` stops sending and drops what it receives, as with a dead
+        radio; its UAV keeps flying its last mode in the world."""
+        for v in self.vehicles:
+            if v.sysid == sysid:
+                v.silenced = silent
+                return
+        raise SitlError(f"no vehicle with system id {sysid}")
+
     def start_thread(self) -> threading.Thread:
         """Open (if needed) and serve in a daemon thread; `stop()` then `join()` it."""
         if not self._opened:

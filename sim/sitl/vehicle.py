@@ -60,6 +60,8 @@ class Vehicle:
         self.missions = MissionStore()
         self.counters: collections.Counter[str] = collections.Counter()
         self.last_refusal = ""                 # why the last bad setpoint was refused
+        self.setpoint_wire: tuple[int, int] | None = None   # (coordinate_frame, type_mask) of the last one taken
+        self.silenced = False                  # a test fault: no output, input dropped (a dead radio)
         self.kin = Kinematics((0.0, 0.0), 0.0, 0.0)
         self.enemy = Kinematics((0.0, 0.0), 0.0, 0.0)
         self.reset(self.kin)
@@ -137,6 +139,9 @@ class Vehicle:
 
     # -- messages in --------------------------------------------------------------------------------
     def handle(self, msg, link: Link, now_us: int) -> None:
+        if self.silenced:
+            self.counters["dropped_silenced"] += 1
+            return
         name = msg.get_type()
         handler = _HANDLERS.get(name)
         if handler is None:
@@ -165,6 +170,8 @@ class Vehicle:
         if self.setpoint_us < 0 or now_us - self.setpoint_us > PX4_OFFBOARD_MAX_GAP_US:
             self.sp_stream_start_us = now_us
         self.setpoint, self.setpoint_us, self.setpoint_fresh = sp, now_us, True
+        self.setpoint_wire = (int(msg.coordinate_frame), int(msg.type_mask))
+        self.counters[f"setpoint_mask_0x{int(msg.type_mask):04X}"] += 1
         if self.timed_out:
             self.timed_out = False
             self.statustext(M.MAV_SEVERITY_INFO, "setpoints resumed")
@@ -263,6 +270,8 @@ class Vehicle:
         return telemetry.BUILDERS[msg_id](self, now_us)
 
     def send_heartbeat(self) -> None:
+        if self.silenced:
+            return
         msg = telemetry.heartbeat(self)
         for link in self.links:
             link.send(msg)
@@ -270,6 +279,8 @@ class Vehicle:
     def emit_due(self, now_us: int) -> None:
         """Send every stream due on every link; a message is built once per call and packed per link.
         ADSB_VEHICLE goes first, so a client knows the track preceding a vehicle's own messages is current."""
+        if self.silenced:
+            return
         built: dict[int, object] = {}
         for link in self.links:
             due = link.streams.due(now_us)
@@ -285,6 +296,8 @@ class Vehicle:
                 link.send(msg)
 
     def statustext(self, severity: int, text: str) -> None:
+        if self.silenced:
+            return
         msg = M.MAVLink_statustext_message(severity, text[:50].encode("ascii", errors="replace"))
         for link in self.links:
             link.send(msg)

@@ -81,7 +81,9 @@ def test_guided_velocity_flies_the_kinematics(serve, cfg):
         pos = c.recv("LOCAL_POSITION_NED", lambda m, i=i: m.time_boot_ms > last_ms[i])
         assert math.hypot(pos.y - world.pos_m[0, i, 0], pos.x - world.pos_m[0, i, 1]) < 1e-3
     assert np.abs(sitl.world().pos_m[0] - world.pos_m[0]).max() < 1e-4      # all UAVs (float32 on the wire)
-    assert sitl.stats()["lockstep_timeouts"] == 0 and int(sitl.world().step[0]) == 12
+    stats = sitl.stats()
+    assert stats["lockstep_timeouts"] == 0 and int(sitl.world().step[0]) == 12
+    assert stats["setpoint_mask_0x09C7"] == 36 and sitl.vehicles[0].setpoint_wire == (M.MAV_FRAME_LOCAL_NED, 0x09C7)
 
 
 def test_fence_rally_within_1e7_deg(serve):
@@ -271,3 +273,21 @@ def test_lockstep_silent_client_cannot_stall(serve):
     while int(sitl.world().step[0]) < 8 and time.monotonic() < deadline:
         time.sleep(0.05)
     assert int(sitl.world().step[0]) >= 8 and sitl.stats()["lockstep_timeouts"] >= 5
+
+
+def test_silenced_vehicle_goes_quiet_and_comes_back(serve):
+    sitl = serve(speedup=10)
+    c = connect(sitl, 1)
+    c.recv("HEARTBEAT")
+    sitl.silence(2)
+    time.sleep(0.2)
+    c.drain()
+    c.latest.clear()
+    c.send(M.MAVLink_command_long_message(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0))
+    time.sleep(1.3)
+    c.drain()
+    assert "HEARTBEAT" not in c.latest and "COMMAND_ACK" not in c.latest and not sitl.vehicles[1].armed
+    sitl.silence(2, False)
+    assert c.recv("HEARTBEAT", timeout_s=3).get_srcSystem() == 2
+    c.velocity_yaw(2, 1.0, 0.0, 0.0)                      # not GUIDED: ignored, but the mask is not recorded
+    assert sitl.vehicles[1].setpoint_wire is None
