@@ -129,8 +129,15 @@ def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
     standoff = np.clip(ring + cfg.capture_radius_m + _E["standoff_s"] * v_p, pa_r + 20.0, 250.0)
     gap = _gap_bearing(world, phi_e)
     # go straight at the PA when not in reach of it anyway, or when it is time to press
-    gx = pax + standoff * np.cos(gap)
-    gy = pay + standoff * np.sin(gap)
+    # orbit toward the gap along the stand-off circle (the shorter way round; keep the current sense of rotation
+    # when the gap is nearly opposite), aiming a carrot a little ahead on the circle
+    to_gap = wrap_pi(gap - phi_e)
+    spin = (ex - pax) * np.sin(h0) - (ey - pay) * np.cos(h0)                         # >0: moving counter-clockwise
+    sense = np.where(np.abs(to_gap) > _E["keep_sense"], np.where(spin >= 0, 1.0, -1.0), np.sign(to_gap))
+    carrot = phi_e + sense * np.minimum(np.where(np.abs(to_gap) > _E["keep_sense"], np.pi, np.abs(to_gap)),
+                                        _E["carrot"])
+    gx = pax + standoff * np.cos(carrot)
+    gy = pay + standoff * np.sin(carrot)
     press = dash | (caution <= 0.0)
     caution = np.maximum(caution, 0.02)
     gx = np.where(press, pax, gx)
@@ -202,7 +209,7 @@ def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 _E = dict(press_at=0.55, lag_s=0.0, dash_margin=2.0, standoff_s=8.0, gap_detour=0.3, w_margin=0.4,
-          margin_cap=12.0, w_danger=10.0)
+          margin_cap=12.0, w_danger=10.0, keep_sense=2.4, carrot=0.8)
 
 
 # ---------------------------------------------------------------------------------------------------------------
@@ -327,4 +334,4 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 _P = dict(ring_frac=0.5, ring_min=8.0, ring_max=40.0, arc_base=1.2, horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
-          engage_s=12.0, close_m=25.0, engage_frac=0.5, mate_m=14.0, mate_w=1.5)
+          engage_s=6.0, close_m=25.0, engage_frac=0.5, mate_m=14.0, mate_w=1.5)
