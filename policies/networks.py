@@ -120,17 +120,27 @@ def flat_to_actor_(flat: torch.Tensor, actor: Actor) -> Actor:
     return actor
 
 
+def unflatten(flat: torch.Tensor, layout: ActorLayout) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """Per layer (weight transposed [K, in, out], bias [K, 1, out]) views of flat [K, P] (differentiable)."""
+    k = flat.shape[0]
+    return [(flat[:, ws].reshape(k, o, i).transpose(1, 2), flat[:, bs].unsqueeze(1))
+            for (ws, bs), (i, o) in zip(layout.slices(), layout.sizes)]
+
+
+def stacked_layers_forward(layers: list[tuple[torch.Tensor, torch.Tensor]], obs: torch.Tensor) -> torch.Tensor:
+    """K actors given as `unflatten` layers: obs [K, N, obs_dim] -> tanh actions [K, N, action_dim]."""
+    x = obs
+    last = len(layers) - 1
+    for n, (weight_t, bias) in enumerate(layers):
+        x = torch.baddbmm(bias, x, weight_t)
+        x = torch.tanh(x) if n == last else torch.relu(x)
+    return x
+
+
 def stacked_actor_forward(flat: torch.Tensor, obs: torch.Tensor, layout: ActorLayout) -> torch.Tensor:
     """K actors at once: flat [K, P], obs [K, N, obs_dim] -> tanh actions [K, N, action_dim].
 
-    Equal to running `Actor` k on obs[k] for every k; differentiable with respect to `flat`.
+    Equal to running `Actor` k on obs[k] for every k; differentiable with respect to `flat`. One batched matmul
+    per layer: measured faster than `torch.func.vmap(functional_call)` and than a loop over the K actors.
     """
-    k = flat.shape[0]
-    x = obs
-    last = len(layout.sizes) - 1
-    for n, ((ws, bs), (i, o)) in enumerate(zip(layout.slices(), layout.sizes)):
-        weight = flat[:, ws].reshape(k, o, i)
-        bias = flat[:, bs].unsqueeze(1)
-        x = torch.baddbmm(bias, x, weight.transpose(1, 2))
-        x = torch.tanh(x) if n == last else torch.relu(x)
-    return x
+    return stacked_layers_forward(unflatten(flat, layout), obs)

@@ -36,7 +36,8 @@ from policies import scripted
 from policies.config import TrainConfig, algo_preset
 from policies.evolution import evolve
 from policies.mmd import mmd2
-from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
+from policies.networks import (Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward,
+                               stacked_layers_forward, unflatten)
 from policies.replay import GeneticMemory, ReplayBuffer
 from policies.td3 import TD3Agent, td3_update
 
@@ -144,7 +145,8 @@ class Trainer:
         demo_rows = group == n_groups
         env = BatchedPursuitEnv(sc, B, auto_reset=False)
         obs = env.reset(seed=int(self.rng.env.integers(2 ** 63)))
-        flats = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
+        flats = unflatten(torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]]), self.layout)
+        flats = [(w.contiguous(), b.contiguous()) for w, b in flats]
         noisy_world = group == n_groups - 1
         ret = np.zeros(B)
         n_present = np.maximum(env.world.n_pursuers, 1)
@@ -193,19 +195,20 @@ class Trainer:
         return {"fitness": fit, "success_all": float(captured[learner].mean()), "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
                 "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
 
-    def _pursuer_actions(self, flats: torch.Tensor, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
-        """[B, U, 2] tanh actions, every group's worlds through its own actor (stacked weights)."""
+    def _pursuer_actions(self, flats: list, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
+        """[B, U, 2] tanh actions, every group's worlds through its own actor (stacked `unflatten` layers)."""
         B, U, D = obs.shape
         per = sizes[0]
         with torch.no_grad():
             if all(s == per for s in sizes):
                 x = torch.from_numpy(obs).reshape(len(sizes), per * U, D)
-                return stacked_actor_forward(flats, x, self.layout).reshape(B, U, -1).numpy()
+                return stacked_layers_forward(flats, x).reshape(B, U, -1).numpy()
             head = sum(sizes[:-1])
             out = np.empty((B, U, ACTION_DIM), np.float32)
             if head:
                 x = torch.from_numpy(obs[:head]).reshape(len(sizes) - 1, per * U, D)
-                out[:head] = stacked_actor_forward(flats[:-1], x, self.layout).reshape(head, U, -1).numpy()
+                layers = [(w[:-1], b[:-1]) for w, b in flats]
+                out[:head] = stacked_layers_forward(layers, x).reshape(head, U, -1).numpy()
             out[head:] = self.pursuer.actor(torch.from_numpy(obs[head:])).numpy()
             return out
 
