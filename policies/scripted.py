@@ -1,31 +1,33 @@
 """Scripted baselines behind the policy interface of `sim.policy` (batched, no loop over worlds or UAVs).
 
-`evader` (the scripted enemy): a sampling planner, re-planned every step. It rolls out a fan of candidate
-manoeuvres (turn toward one of several headings at the full heading rate, then fly straight, at full or at
-minimum speed) over a short horizon and scores each one:
-- hard constraints: the rollout keeps clear of every NFZ edge and of the battlefield edge (the margin grows with
-  the turning radius at the rollout's speed), otherwise the candidate is only taken if nothing is feasible;
-- threat: the worst "reach margin" over the rollout, i.e. how far each rollout point lies outside the disc every
-  alive pursuer could reach by then (capture radius + pursuer max speed x elapsed time): positive means no
-  pursuer can catch it on that manoeuvre whatever it does;
-- progress: the remaining distance from the rollout's end to the PA (with a bonus for entering the PA on a
-  rollout no pursuer can intercept first).
-Because it is faster, a safe gap between pursuers or a way round the screen shows up as a candidate with
-positive margin, so it dashes through gaps when they open and otherwise circles the screen at a stand-off
-distance, feinting along it, until one opens. Its caution decays with elapsed time, so it never stalls: late
-in the episode it presses for the PA even through a risky gap.
+`evader` (the scripted enemy): a sampling planner, re-planned every step.
+- Rollouts: candidate manoeuvres "turn toward heading h at the full heading rate, then fly straight", for 10
+  headings around the current one plus the direct heading to the PA and to the aim point, each at full and at
+  minimum speed, over 12 s (finer steps first). Checks use the nearest 3 pursuers and the nearest 3 NFZs.
+- Hard constraint: the rollout keeps 5 m clear of every NFZ edge and the battlefield edge (if nothing is feasible,
+  the candidate with the least summed violation is taken, which turns it away).
+- Threat: the rollout's reach margin, the least distance by which it stays outside the disc an alive pursuer could
+  reach by then (capture radius + pursuer max speed x time). Positive: no pursuer can catch it on that manoeuvre.
+- Aim: straight at the PA when the whole straight dash to the PA edge has a positive reach margin (a gap is open);
+  otherwise a carrot on a stand-off circle (just outside the farthest pursuer's reach from the PA), 0.8 rad round
+  from the enemy's bearing toward the widest angular gap between pursuers (the shorter way round; it keeps its
+  sense of rotation when the gap is opposite). So it circles the screen faster than the screen can turn, and
+  dashes through the first gap that opens. A rollout that enters the PA with positive margin wins outright.
+- Score: -time to the aim point + caution x (reward for margin up to 12 m, heavy penalty for negative margin).
+  Caution decays from 55% to 90% of the time limit, after which it presses straight for the PA (risky gaps
+  included): it never stalls far away.
 
-`pursuers` (the scripted pursuit): guard-and-intercept.
-- Guard: the team holds a ring around the PA. Each pursuer's post is on a circle around the PA whose radius grows
-  with the enemy's distance (never beyond where the enemy could be headed off); the posts are spread over an arc
-  centred on the enemy's bearing from the PA (narrow when the enemy is slow compared to the pursuers, wider as it
-  gets faster, a full even ring at high speed ratios). Posts are matched to pursuers by the cyclic rotation of
-  their angular order that minimises travel, so neighbours never cross.
-- Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, and its straight
-  line to the PA) before the enemy does leaves its post and goes for the earliest such point; the rest hold the
-  ring so a feint does not open a gap.
-- Safety: every pursuer bends its heading away from NFZs, the battlefield edge and teammates closer than a few
-  safe distances (predicting the closing motion), so losses are rare.
+`pursuers` (the scripted pursuit): a guard ring with short-range interception.
+- Guard: posts on a circle around the PA, PA radius + (enemy distance - PA radius) x 0.5 / speed ratio, clipped
+  to 3..25 m outside the PA edge, spread evenly over an arc of 1.2 x speed ratio rad centred on the enemy's bearing
+  from the PA (a full even ring at high ratios). Posts are matched to pursuers by the cyclic rotation of their
+  angular order around the PA with the least squared angle error, so neighbours never cross.
+- Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, else its straight
+  line to the PA) within 6 s goes for the earliest such point, at most half the team at once (the earliest); a
+  pursuer within 25 m leads the enemy directly. The rest hold the ring, so a feint opens no gap.
+- Safety: heading bent round NFZs (never into one within 9 m of its edge, minimum speed when its current heading
+  points into one), kept inside the battlefield, and pushed apart from teammates within 16 m.
+Tuned on seeds 7 and 11 (seeds 1000-1999 are held out for the reported figures).
 """
 
 from __future__ import annotations
@@ -39,6 +41,7 @@ from sim.world import World
 
 _NFZ_LOOKAHEAD_M = 25.0      # pursuers start avoiding an NFZ this far from its edge
 _EDGE_MARGIN_M = 15.0        # pursuers keep this far inside the battlefield
+_NFZ_HARD_M = 9.0            # closer than this to an NFZ edge, pursuers never head into it
 
 # enemy planner
 _E_HEADINGS = 10             # relative candidate headings (plus the direct heading to the PA and to the aim point)
@@ -169,10 +172,10 @@ def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
     ddy = ty[..., None] - nny[:, None, None]
     excess = (ddx * ddx + ddy * ddy - (rn * rn)[:, None, None]) / (2 * np.maximum(rn, 1.0))[:, None, None]
     excess = np.where((nnr > 0)[:, None, None], excess, np.inf)                    # ~ metres beyond the margin
-    clear = excess.min(axis=(2, 3), initial=np.inf)
-    edge = np.minimum(np.minimum(tx, cfg.width_m - tx), np.minimum(ty, cfg.height_m - ty)).min(axis=2) - need
-    clearance = np.minimum(clear, edge)
-    feasible = clearance > 0.0
+    edge = np.minimum(np.minimum(tx, cfg.width_m - tx), np.minimum(ty, cfg.height_m - ty)) - need  # [B, C, T]
+    clearance = np.minimum(excess.min(axis=3, initial=np.inf), edge)                 # [B, C, T]
+    feasible = (clearance > 0.0).all(axis=2)
+    violation = np.maximum(-clearance, 0.0).sum(axis=2)                               # for when nothing is feasible
 
     # inside the PA?
     ix, iy = tx - pax[:, None, None], ty - pay[:, None, None]
@@ -198,7 +201,7 @@ def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
     score = score - cz * _E["w_danger"] * np.maximum(-margin, 0.0)
     win = (first_in < T) & (margin > 0)
     score = score + np.where(win, 200.0 - first_in, 0.0)
-    score = np.where(feasible, score, -1e6 + clearance)
+    score = np.where(feasible, score, -1e6 - violation)
     best = np.argmax(score, axis=1)                                                  # [B]
     rows = np.arange(B)
     heading = np.zeros(world.heading_rad.shape)
@@ -229,7 +232,23 @@ def _avoid_nfz(world: World, pos: np.ndarray, desired: np.ndarray) -> np.ndarray
     weight = np.clip(1.0 - edge / _NFZ_LOOKAHEAD_M, 0.0, 1.0) * world.nfz_present[:, None, :]
     weight = weight * np.where(heading_in, 1.0, 0.3)
     push = (weight[..., None] * (2.0 * side * tangent + out * (1.0 + 2.0 * (edge < 5.0)[..., None]))).sum(axis=2)
-    return _unit(desired + push)
+    bent = _unit(desired + push)
+    # close to an edge: drop any component of the heading that points into the NFZ
+    inward = np.sum(bent[:, :, None, :] * -out, axis=-1)                             # [B, N, K]
+    close = (edge < _NFZ_HARD_M) & world.nfz_present[:, None, :] & (inward > 0)
+    bent = bent + (np.where(close, inward + 0.3, 0.0)[..., None] * out).sum(axis=2)
+    return _unit(bent)
+
+
+def _nfz_brake(world: World, pos: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """[B, N] True where a UAV is near an NFZ edge and its current heading points into it (slow down to turn)."""
+    rel = pos[:, :, None, :] - world.nfz_center_m[:, None, :, :]
+    dist = np.linalg.norm(rel, axis=-1)
+    edge = dist - world.nfz_radius_m[:, None, :]
+    out = rel / np.maximum(dist, 1e-9)[..., None]
+    fwd = np.stack([np.cos(heading), np.sin(heading)], axis=-1)[:, :, None, :]
+    inward = np.sum(fwd * -out, axis=-1)
+    return ((edge < _NFZ_HARD_M) & (inward > 0.3) & world.nfz_present[:, None, :]).any(axis=2)
 
 
 def _keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
@@ -328,10 +347,11 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     target_dist = np.linalg.norm(to_target, axis=-1)
     speed = np.zeros(world.heading_rad.shape)
     speed[:, :U] = np.where(engage | (target_dist > 4.0), v_p, cfg.pursuer_speed_min_m_s)
+    speed[:, :U] = np.where(_nfz_brake(world, pos, world.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s, speed[:, :U])
     actions = steer(world, cfg, heading, speed)
     actions[:, -1] = 0.0
     return actions
 
 
-_P = dict(ring_frac=0.5, ring_min=8.0, ring_max=40.0, arc_base=1.2, horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
-          engage_s=6.0, close_m=25.0, engage_frac=0.5, mate_m=14.0, mate_w=1.5)
+_P = dict(ring_frac=0.5, ring_min=3.0, ring_max=25.0, arc_base=1.2, horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
+          engage_s=6.0, close_m=25.0, engage_frac=0.5, mate_m=16.0, mate_w=3.0)
