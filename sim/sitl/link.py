@@ -1,6 +1,7 @@
 """One client connection of one vehicle: a socket, its MAVLink codec, its streams, its output buffer.
 
-`TcpLink` is an accepted TCP client (several per vehicle at once); `UdpLink` streams to a fixed address
+With a signing key (`sim.sitl.signing`) the codec signs what it sends and drops input that is not correctly
+signed. `TcpLink` is an accepted TCP client (several per vehicle at once); `UdpLink` streams to a fixed address
 (PX4 SITL's offboard convention) and takes commands from whoever sends to its port. Sockets are non-blocking;
 the server's selector loop calls `read_ready` / `flush`. Nothing here raises on bad input: counters record it.
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 import collections
 import socket
 
+from sim.sitl.signing import VehicleSigning, is_signature_refusal, is_signed_frame
 from sim.sitl.streams import StreamTable
 from sim.sitl.wire import is_bad_frame, is_unknown_message, new_codec
 
@@ -22,21 +24,25 @@ class Link:
 
     kind = "link"
 
-    def __init__(self, sysid: int, sock: socket.socket, peer: str):
+    def __init__(self, sysid: int, sock: socket.socket, peer: str, signing: VehicleSigning | None = None):
         self.sock = sock
         self.peer = peer
-        self.codec = new_codec(sysid)
+        self.counters: collections.Counter[str] = collections.Counter()
+        self.codec = new_codec(sysid) if signing is None else signing.codec(sysid, self.counters)
         self.streams = StreamTable()
         self.out = bytearray()
-        self.counters: collections.Counter[str] = collections.Counter()
         self.closed = False
         self.write_registered = False   # the selector watches this socket for writability
 
     def decode(self, data: bytes) -> list:
-        """Messages in `data`; bad frames and unknown ids are counted and dropped."""
+        """Messages in `data`; bad frames, unknown ids and (with signing) frames not correctly signed are counted
+        and dropped."""
         good = []
         for msg in self.codec.parse_buffer(data) or ():
-            if is_bad_frame(msg):
+            if is_signature_refusal(msg):
+                if not is_signed_frame(msg.data):
+                    self.counters["unsigned"] += 1      # the codec counted the signed ones by reason
+            elif is_bad_frame(msg):
                 self.counters["bad_frame"] += 1
             elif is_unknown_message(msg):
                 self.counters["unknown_message"] += 1
@@ -100,8 +106,9 @@ class TcpLink(Link):
 class UdpLink(Link):
     kind = "udp"
 
-    def __init__(self, sysid: int, sock: socket.socket, remote: tuple[str, int]):
-        super().__init__(sysid, sock, f"udp:{remote[0]}:{remote[1]}")
+    def __init__(self, sysid: int, sock: socket.socket, remote: tuple[str, int],
+                 signing: VehicleSigning | None = None):
+        super().__init__(sysid, sock, f"udp:{remote[0]}:{remote[1]}", signing)
         self.remote = remote
         self._datagrams: collections.deque[bytes] = collections.deque()
 

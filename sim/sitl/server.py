@@ -4,12 +4,15 @@ Vehicle i (pursuer slot i) has system id i+1, component 1, and listens on TCP ho
 multi-instance convention; base 0 picks free ports, see `endpoints`). With `udp`, it also streams to UDP
 host:udp_base+i from local port udp_local_base+i (PX4 SITL's offboard convention). One thread runs a selector
 loop: accept, read and handle messages, step the world when the clock says so, send due telemetry, flush.
-`serve()` runs until `stop()` (thread-safe) or until `episodes` episodes have ended.
+`serve()` runs until `stop()` (thread-safe) or until `episodes` episodes have ended. With `signing_key`, every
+link signs its output and accepts only correctly signed, fresh input (`sim.sitl.signing`). A host other than
+loopback needs a signing key or `insecure_bind`.
 """
 
 from __future__ import annotations
 
 import collections
+import ipaddress
 import selectors
 import socket
 import threading
@@ -27,6 +30,7 @@ from sim.sitl.fence import fence_items, rally_items
 from sim.sitl.geo import Origin
 from sim.sitl.link import TcpLink, UdpLink
 from sim.sitl.modes import Flavor
+from sim.sitl.signing import VehicleSigning, check_key
 from sim.sitl.vehicle import Kinematics, Vehicle, VehicleSetup
 from sim.sitl.wire import mavlink
 from sim.world import Outcome, World
@@ -64,6 +68,18 @@ class SitlOptions:
     origin: Origin = field(default_factory=Origin)
     alt_m: float = 30.0                # project choice: flight altitude above the origin (the world is 2D)
     enemy_icao: int = 0xC0FFEE
+    signing_key: bytes | None = None   # 32-byte MAVLink 2 signing secret: sign all output, accept only signed input
+    insecure_bind: bool = False        # allow a non-loopback host without a signing key
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` (an IP address or a name) is a loopback address."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 class Sitl:
@@ -79,7 +95,17 @@ class Sitl:
         if world_factory is None and not 1 <= options.n_pursuers <= cfg.n_pursuers_max:
             raise SitlError(f"n_pursuers = {options.n_pursuers} must be in [1, {cfg.n_pursuers_max}] "
                             f"(the scenario's n_pursuers_max)")
+        if options.signing_key is not None:
+            try:
+                check_key(options.signing_key)
+            except ValueError as err:
+                raise SitlError(str(err)) from None
+        if not is_loopback(options.host) and options.signing_key is None and not options.insecure_bind:
+            raise SitlError(f"listening on {options.host} without a signing key lets anyone who can reach that "
+                            f"address command the vehicles: give a signing key, or allow it explicitly "
+                            f"(insecure_bind, swarm sitl --insecure-bind)")
         self.cfg, self.options, self.evader = cfg, options, evader
+        self._signing: dict[int, VehicleSigning] = {}   # by system id, when signing
         self.world_factory = world_factory or self._sample_world
         self.on_episode_end = on_episode_end
         self.on_step = on_step
@@ -117,6 +143,8 @@ class Sitl:
             for i in slots:
                 vehicle = Vehicle(i, i + 1, setup)
                 self.vehicles.append(vehicle)
+                if opt.signing_key is not None:
+                    self._signing[vehicle.sysid] = VehicleSigning(opt.signing_key)
                 endpoint = {"sysid": i + 1, "slot": i, "tcp": self._listen_tcp(vehicle, i)}
                 if opt.udp:
                     endpoint["udp"] = self._open_udp(vehicle, i)
@@ -146,7 +174,7 @@ class Sitl:
         local = opt.udp_local_base_port + i if opt.udp_local_base_port else 0
         sock.bind((opt.host, local))
         sock.setblocking(False)
-        link = UdpLink(vehicle.sysid, sock, (opt.host, opt.udp_base_port + i))
+        link = UdpLink(vehicle.sysid, sock, (opt.host, opt.udp_base_port + i), self._signing.get(vehicle.sysid))
         vehicle.add_link(link, stream_all_hz=opt.stream_all_hz or 4.0)   # PX4 streams on its offboard link
         self.selector.register(sock, selectors.EVENT_READ, ("link", vehicle, link))
         return f"udpin:{opt.host}:{opt.udp_base_port + i}"
@@ -335,7 +363,7 @@ class Sitl:
             return
         sock.setblocking(False)
         sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        link = TcpLink(vehicle.sysid, sock, f"tcp:{addr[0]}:{addr[1]}")
+        link = TcpLink(vehicle.sysid, sock, f"tcp:{addr[0]}:{addr[1]}", self._signing.get(vehicle.sysid))
         vehicle.add_link(link, self.options.stream_all_hz)
         self.selector.register(sock, selectors.EVENT_READ, ("link", vehicle, link))
         self.counters["connections"] += 1

@@ -36,10 +36,16 @@ def register(subparsers) -> None:
     p.add_argument("--base-port", type=int, default=5760, metavar="P",
                    help="TCP port of vehicle 0; vehicle i uses P+10*i (0: free ports)")
     p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
-                   help="address to listen on (default 127.0.0.1; anything else exposes the vehicles)")
+                   help="address to listen on (default 127.0.0.1; anything else exposes the vehicles and needs a "
+                        "signing key or --insecure-bind)")
+    p.add_argument("--insecure-bind", action="store_true",
+                   help="allow --bind on a non-loopback address without a signing key (anyone who reaches it can "
+                        "command the vehicles)")
     p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON[,ALT]",
                    help="geodetic origin of the world's south-west corner (deg, deg, m AMSL)")
     from swarm.common import add_log_args
+    from swarm.signing import add_signing_args
+    add_signing_args(p)
     add_log_args(p)
     p.set_defaults(func=run)
 
@@ -72,9 +78,12 @@ def _origin(text: str):
 
 
 def options_from_args(args: argparse.Namespace):
+    import sys
+
     from sim.sitl.modes import Flavor
-    from sim.sitl.server import SitlOptions
+    from sim.sitl.server import SitlOptions, is_loopback
     from swarm.cli import UserError
+    from swarm.signing import key_from_args
 
     try:
         ipaddress.ip_address(args.bind)
@@ -82,11 +91,20 @@ def options_from_args(args: argparse.Namespace):
         raise UserError(f"--bind {args.bind!r} is not an IP address") from None
     if args.speedup <= 0 or args.lockstep_timeout <= 0:
         raise UserError("--speedup and --lockstep-timeout must be > 0")
+    key = key_from_args(args)
+    insecure = getattr(args, "insecure_bind", False)
+    if not is_loopback(args.bind) and key is None:
+        if not insecure:
+            raise UserError(f"--bind {args.bind} without a signing key lets anyone on that network command the "
+                            f"vehicles: add --signing-key FILE (swarm key new FILE), or --insecure-bind to accept it")
+        print(f"swarm sitl: WARNING: listening on {args.bind} without signing: anyone who can reach it can arm "
+              f"and fly the vehicles", file=sys.stderr, flush=True)
     return SitlOptions(
         n_pursuers=args.n_pursuers, seed=args.seed, host=args.bind, tcp_base_port=args.base_port, udp=args.udp,
         lockstep=args.lockstep, speedup=args.speedup, lockstep_timeout_s=args.lockstep_timeout,
         enemy_delay_s=args.enemy_delay, episodes=args.episodes, stream_all_hz=args.stream_all,
-        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT, origin=_origin(args.home))
+        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT, origin=_origin(args.home), signing_key=key,
+        insecure_bind=insecure)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -124,6 +142,10 @@ def run(args: argparse.Namespace) -> int:
     flavor = "PX4" if args.px4 else "ArduPilot copter"
     clock = "lockstep" if args.lockstep else f"real time x{args.speedup:g}"
     print(f"swarm sitl: {len(endpoints)} vehicles ({flavor}), {clock}, seed {args.seed}; Ctrl-C to stop")
+    if options.signing_key is not None:
+        from swarm.signing import fingerprint
+        print(f"  MAVLink 2 signing on (key fingerprint {fingerprint(options.signing_key)}): unsigned, wrongly "
+              f"signed and replayed frames are refused")
     for ep in endpoints:
         extra = f"  streams to {ep['udp']}" if "udp" in ep else ""
         print(f"  vehicle sysid {ep['sysid']}: {ep['tcp']}{extra}")
@@ -140,7 +162,8 @@ def run(args: argparse.Namespace) -> int:
             log.close(status)
     stats = sitl.stats()
     bad = {k: v for k, v in stats.items() if k in ("bad_frame", "unknown_message", "bad_setpoint", "other_target",
-                                                    "refused_command") and v}
+                                                    "refused_command", "unsigned", "bad_signature", "replayed")
+           and v}
     print(f"swarm sitl: {stats.get('steps', 0)} world steps, {len(sitl.episodes_done)} episodes"
           + (f"; refused or bad input: {bad}" if bad else ""))
     if log is not None:
