@@ -75,21 +75,32 @@ def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes
                  n_pursuers: int | None = None, batch_size: int = 500,
                  progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
     """Fly `episodes` episodes to their end; returns per-episode outcome, steps, team size and losses."""
-    out = {"outcome": [], "steps": [], "n_pursuers": [], "lost": []}
+    outcome = np.zeros(episodes, np.int8)
+    steps = np.zeros(episodes, np.int64)
+    n_start = np.zeros(episodes, np.int64)
+    lost = np.zeros(episodes, np.int64)
     for first in range(0, episodes, batch_size):
         count = min(batch_size, episodes - first)
         world = episode_worlds(cfg, seed, first, count, n_pursuers)
-        start_alive = world.alive[:, :-1].sum(axis=1)
-        while not world.done.all():
+        rows = np.arange(first, first + count)          # episode index of each world still flying
+        n_start[rows] = world.alive[:, :-1].sum(axis=1)
+        while len(rows):
             view = world.read_only()
             world, _ = step(world, combine(view, cfg, pursuers, evader), cfg)
-        out["outcome"].append(world.outcome)
-        out["steps"].append(world.step)
-        out["n_pursuers"].append(start_alive)
-        out["lost"].append(start_alive - world.alive[:, :-1].sum(axis=1))
-        if progress:
-            progress(count)
-    return {k: np.concatenate(v) for k, v in out.items()}
+            done = world.done
+            if done.any():  # record finished episodes and fly on with the rest only
+                ended = rows[done]
+                outcome[ended] = world.outcome[done]
+                steps[ended] = world.step[done]
+                lost[ended] = n_start[ended] - world.alive[done, :-1].sum(axis=1)
+                keep = np.flatnonzero(~done)
+                rows = rows[keep]
+                if len(rows):
+                    world = world.index(keep)
+                if progress:
+                    progress(len(ended))
+    out = {"outcome": outcome, "steps": steps, "n_pursuers": n_start, "lost": lost}
+    return out
 
 
 def summarise(cfg: ScenarioConfig, results: dict[str, np.ndarray], seed: int) -> EvalReport:

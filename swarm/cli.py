@@ -41,6 +41,9 @@ def main(argv: list[str] | None = None) -> int:
     except (UserError, ConfigError) as err:
         print(f"swarm {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print(f"swarm {args.command}: interrupted", file=sys.stderr)
         return 130
