@@ -138,6 +138,16 @@ def adsb_vehicle(v, now_us: int):
         int(round(e.speed_m_s * 100)), 0, b"ENEMY", M.ADSB_EMITTER_TYPE_UAV, 0, ADSB_FLAGS, 0)
 
 
+def enemy_local_position(v, now_us: int):
+    """The enemy's track in float local NED (m), as OBSTACLE_DISTANCE_3D (obstacle_id = the low 16 bits of its
+    ICAO address): ADSB_VEHICLE's 1e-7 deg integers are about 1 cm coarse, too coarse for the bridge's parity with
+    the in-process env. Only on request (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)."""
+    north, east = frames.enu_to_ned(v.enemy.pos_enu_m)
+    return M.MAVLink_obstacle_distance_3d_message(
+        _ms(now_us), M.MAV_DISTANCE_SENSOR_RADAR, M.MAV_FRAME_LOCAL_NED, v.enemy_icao & 0xFFFF,
+        float(north), float(east), -(v.alt_m), 0.0, 10_000.0)
+
+
 BUILDERS = {
     M.MAVLINK_MSG_ID_HEARTBEAT: lambda v, now_us: heartbeat(v),
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
@@ -152,6 +162,7 @@ BUILDERS = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: gps_global_origin,
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_ADSB_VEHICLE: adsb_vehicle,
+    M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D: enemy_local_position,
 }
 # Messages a client may stream with SET_MESSAGE_INTERVAL (the rest only on request).
 STREAMABLE = frozenset(BUILDERS) - {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
