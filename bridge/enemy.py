@@ -1,0 +1,60 @@
+"""The enemy's track, from ADSB_VEHICLE (lat/lon in 1e-7 deg, heading in centidegrees, speed in cm/s) and, where
+the vehicle offers it, OBSTACLE_DISTANCE_3D in float local NED (about 1e-5 m at 500 m instead of about 1 cm).
+Every vehicle's link carries the same track; the newest report wins. Converted to ENU with `sim.frames` only."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from sim import frames
+
+
+@dataclass(frozen=True)
+class EnemyEstimate:
+    pos_enu_m: tuple[float, float]
+    speed_m_s: float
+    heading_enu_rad: float
+
+
+class EnemyTrack:
+    def __init__(self, icao: int | None = None):
+        self.icao = icao                   # None: follow the first ADSB_VEHICLE seen
+        self.adsb = None
+        self.adsb_wall_s = -math.inf
+        self.local = None                  # latest OBSTACLE_DISTANCE_3D of the enemy
+        self.local_wall_s = -math.inf
+
+    def update(self, msg, wall_s: float) -> None:
+        kind = msg.get_type()
+        if kind == "ADSB_VEHICLE":
+            if self.icao is None:
+                self.icao = int(msg.ICAO_address)
+            if int(msg.ICAO_address) == self.icao:
+                self.adsb, self.adsb_wall_s = msg, wall_s
+        elif kind == "OBSTACLE_DISTANCE_3D" and self.icao is not None and int(msg.obstacle_id) == self.icao & 0xFFFF:
+            if self.local is None or msg.time_boot_ms >= self.local.time_boot_ms:
+                self.local, self.local_wall_s = msg, wall_s
+
+    @property
+    def local_time_ms(self) -> int | None:
+        return None if self.local is None else int(self.local.time_boot_ms)
+
+    def age_s(self, wall_s: float) -> float:
+        return wall_s - max(self.adsb_wall_s, self.local_wall_s)
+
+    def estimate(self, origin_deg: tuple[float, float], local_fresh_s: float = 1.0,
+                 wall_s: float | None = None) -> EnemyEstimate | None:
+        if self.adsb is None and self.local is None:
+            return None
+        use_local = self.local is not None and (wall_s is None or wall_s - self.local_wall_s <= local_fresh_s)
+        if use_local:
+            pos = frames.ned_to_enu((float(self.local.x), float(self.local.y)))
+        else:
+            pos = frames.geodetic_to_enu(self.adsb.lat / 1e7, self.adsb.lon / 1e7, *origin_deg)
+        speed, heading = 0.0, 0.0
+        if self.adsb is not None:
+            speed = self.adsb.hor_velocity / 100.0
+            heading = float(frames.yaw_ned_to_heading_enu(math.radians(self.adsb.heading / 100.0)))
+        return EnemyEstimate((float(pos[0]), float(pos[1])), speed, heading)
+

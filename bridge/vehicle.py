@@ -1,0 +1,148 @@
+"""One vehicle as the bridge sees it: identity, mode, arming, health and the latest telemetry, from its messages.
+
+Samples keep the vehicle's own time (time_boot_ms) so a lockstep tick can require every vehicle at the same
+instant. EXTENDED_SYS_STATE carries no time: it is stamped with the latest time seen on the link (it follows
+the LOCAL_POSITION_NED and ATTITUDE of the same instant). Replies to requests (COMMAND_ACK, mission, parameter,
+origin) are queued in `replies` for whoever waits on them.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from dataclasses import dataclass
+
+from bridge.autopilot import Autopilot
+from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
+
+REPLY_TYPES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "PARAM_VALUE",
+                         "GPS_GLOBAL_ORIGIN", "HOME_POSITION", "AUTOPILOT_VERSION"})
+DOWN_STATES = {M.MAV_STATE_FLIGHT_TERMINATION: "FLIGHT_TERMINATION", M.MAV_STATE_EMERGENCY: "EMERGENCY"}
+
+
+@dataclass
+class Sample:
+    """A vehicle's state at one instant, ENU-ready: NED position (m), NED velocity (m/s), NED yaw (rad)."""
+
+    time_ms: int
+    pos_ned_m: tuple[float, float]
+    vel_ned_m_s: tuple[float, float]
+    yaw_ned_rad: float
+
+    @property
+    def speed_m_s(self) -> float:
+        return math.hypot(*self.vel_ned_m_s)
+
+
+class VehicleState:
+    def __init__(self, slot: int, url: str):
+        self.slot, self.url = slot, url
+        self.sysid: int | None = None
+        self.autopilot: Autopilot | None = None
+        self.heartbeat = None
+        self.heartbeat_wall_s = -math.inf
+        self.armed = False
+        self.in_air = False
+        self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
+        self.landed_time_ms = -1
+        self.lpn = None                   # latest LOCAL_POSITION_NED
+        self.att = None                   # latest ATTITUDE
+        self.link_time_ms = -1
+        self.replies: collections.deque = collections.deque(maxlen=512)
+        self.texts: list[str] = []
+        self.ignored = 0                  # messages of other systems or components on this link
+        self.lost: str | None = None      # why the bridge no longer flies it
+        self.controlled = False           # the bridge switched it to GUIDED / OFFBOARD
+        self.was_in_air = False
+        self.was_armed = False            # a HEARTBEAT has shown it armed
+
+    @property
+    def name(self) -> str:
+        return f"vehicle {self.sysid}" if self.sysid is not None else f"vehicle at {self.url}"
+
+    @property
+    def active(self) -> bool:
+        return self.lost is None and self.sysid is not None
+
+    @property
+    def custom_mode(self) -> int:
+        return int(self.heartbeat.custom_mode) if self.heartbeat is not None else -1
+
+    def mode_name(self) -> str:
+        if self.heartbeat is None or self.autopilot is None:
+            return "?"
+        return self.autopilot.mode_name(self.custom_mode)
+
+    def sample(self) -> Sample | None:
+        if self.lpn is None or self.att is None:
+            return None
+        return Sample(int(self.lpn.time_boot_ms), (float(self.lpn.x), float(self.lpn.y)),
+                      (float(self.lpn.vx), float(self.lpn.vy)), float(self.att.yaw))
+
+    def sample_time_ms(self) -> int | None:
+        """The instant of a complete sample (position and attitude of the same time), else None."""
+        if self.lpn is None or self.att is None or self.lpn.time_boot_ms != self.att.time_boot_ms:
+            return None
+        return int(self.lpn.time_boot_ms)
+
+    def handle(self, msg, wall_s: float) -> list[tuple[str, str]]:
+        """Update from one message; returns link events [(kind, detail)] it caused."""
+        src, comp = msg.get_srcSystem(), msg.get_srcComponent()
+        kind = msg.get_type()
+        if self.sysid is None:
+            if kind != "HEARTBEAT" or comp != AUTOPILOT_COMPID or msg.type == M.MAV_TYPE_GCS:
+                self.ignored += 1
+                return []
+            self.sysid = src
+        if src != self.sysid or comp != AUTOPILOT_COMPID:
+            self.ignored += 1
+            return []
+        if kind == "HEARTBEAT":
+            return self._on_heartbeat(msg, wall_s)
+        if kind == "LOCAL_POSITION_NED":
+            self.lpn = msg
+            self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))
+        elif kind == "ATTITUDE":
+            self.att = msg
+            self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))
+        elif kind == "EXTENDED_SYS_STATE":
+            self.landed_state, self.landed_time_ms = int(msg.landed_state), self.link_time_ms
+            if self.landed_state == M.MAV_LANDED_STATE_IN_AIR:
+                self.in_air = self.was_in_air = True
+            elif self.landed_state == M.MAV_LANDED_STATE_ON_GROUND:
+                self.in_air = False
+        elif kind == "STATUSTEXT":
+            text = text_field(msg.text)
+            self.texts.append(text)
+            return [("failsafe" if "failsafe" in text.lower() else "other", text)]
+        elif kind in REPLY_TYPES:
+            self.replies.append(msg)
+        return []
+
+    def _on_heartbeat(self, msg, wall_s: float) -> list[tuple[str, str]]:
+        events = []
+        first = self.heartbeat is None
+        old_mode = self.mode_name()
+        self.heartbeat, self.heartbeat_wall_s = msg, wall_s
+        armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        if first:
+            events.append(("connected", f"{self.url}, autopilot {msg.autopilot}, type {msg.type}"))
+        elif armed != self.armed:
+            events.append(("armed" if armed else "disarmed", ""))
+        self.armed = armed
+        self.was_armed |= armed
+        if not first and self.autopilot is not None and self.mode_name() != old_mode:
+            events.append(("mode_change", f"{old_mode} -> {self.mode_name()}"))
+        return events
+
+    def down_reason(self, wall_s: float, heartbeat_timeout_s: float) -> str | None:
+        """Why this vehicle is out of the swarm now, or None while it flies."""
+        if self.heartbeat is not None and wall_s - self.heartbeat_wall_s > heartbeat_timeout_s:
+            return f"no HEARTBEAT for {wall_s - self.heartbeat_wall_s:.1f} s"
+        if self.heartbeat is not None and self.heartbeat.system_status in DOWN_STATES:
+            return f"reports {DOWN_STATES[self.heartbeat.system_status]}"
+        if self.controlled and self.was_armed and not self.armed:
+            return "disarmed in flight"
+        if self.was_in_air and self.landed_state == M.MAV_LANDED_STATE_ON_GROUND:
+            return "on the ground (crashed or landed)"
+        return None
