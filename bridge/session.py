@@ -14,7 +14,8 @@ from typing import Callable
 from bridge import setup
 from bridge.control import ControlLoop, ControlOptions, ControlReport
 from bridge.enemy import EnemyTrack
-from bridge.errors import BridgeError
+from bridge.autopilot import identify
+from bridge.errors import BridgeError, UnknownAutopilot
 from bridge.flight import hold_all, take_control, wait_airborne
 from bridge.link import Link
 from bridge.setpoints import SetpointMode
@@ -129,6 +130,12 @@ class Bridge:
         link = self.link
         if link is None:
             return
+        for v in link.vehicles:           # a setup error may come before every autopilot was identified
+            if v.autopilot is None and v.heartbeat is not None:
+                try:
+                    v.autopilot = identify(v.heartbeat, v.name)
+                except UnknownAutopilot:
+                    pass
         reachable = [v for v in link.vehicles if v.autopilot is not None and not link.links[v.slot].closed]
         if not reachable:
             return
@@ -137,8 +144,10 @@ class Bridge:
         self.say(f"hold sent to {names} ({why})" + (f"; not confirmed by {', '.join(failed)}" if failed else ""))
 
     def _event(self, vehicle: VehicleState, kind: str, detail: str) -> None:
-        if kind in ("failsafe", "mode_change", "armed", "disarmed") or (kind == "other" and "lost" in detail):
+        if kind in ("failsafe", "mode_change", "armed", "disarmed"):
             self.say(f"{vehicle.name}: {kind} {detail}".rstrip())
+        elif kind == "other" and ("lost" in detail or "ended" in detail):
+            self.say(f"{vehicle.name} says: {detail}")
         if self.log is not None and vehicle.sysid is not None:
             self.log.log_link_event(vehicle.sysid, kind, detail, time_s=max(vehicle.link_time_ms, 0) / 1000)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from bridge.autopilot import Autopilot, identify
-from bridge.errors import BridgeError, SpecMismatch, VehicleNotAnswering
+from bridge.errors import BridgeError, SpecMismatch, UnknownAutopilot, VehicleNotAnswering
 from bridge.mission import Field, download, field_from_items
 from bridge.swarm_link import SwarmLink
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
@@ -36,8 +36,16 @@ def await_heartbeats(link: SwarmLink, timeout_s: float) -> None:
 
 
 def identify_all(link: SwarmLink) -> None:
+    """Identify every vehicle's autopilot; UnknownAutopilot for the first one that is neither (after the rest are
+    identified, so they can still be held)."""
+    errors = []
     for v in link.vehicles:
-        v.autopilot = identify(v.heartbeat, f"{v.name} ({v.url})")
+        try:
+            v.autopilot = identify(v.heartbeat, f"{v.name} ({v.url})")
+        except UnknownAutopilot as err:
+            errors.append(err)
+    if errors:
+        raise errors[0]
 
 
 def request_streams(link: SwarmLink, period_s: float) -> dict[str, bool]:

@@ -1,5 +1,7 @@
-"""`swarm demo`: the main job. One pursuit episode with the shipped (or scripted) policies, logged to MCAP and a
-Rerun recording, with a picture of the battlefield and an outcome line at the end."""
+"""`swarm demo`: the main job. A lockstep SITL serves the pursuers as MAVLink vehicles with the scripted enemy; the
+bridge flies the shipped policy (else the scripted pursuit) through MAVLink; the run is logged (raw MAVLink frames
+both ways, setpoints, link events, the world) to MCAP and a Rerun recording, with a picture of the battlefield
+and an outcome line at the end."""
 
 from __future__ import annotations
 
@@ -13,66 +15,71 @@ from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "demo", help="fly one pursuit episode and show the outcome, a picture, a log and a recording",
-        description="Fly one episode of the pursuit game: the pursuers (the shipped policy if there is one, "
-                    "else the scripted pursuit) against the scripted enemy. Writes run.mcap, run.rrd and demo.png "
-                    "into the run folder and prints the outcome.",
+        "demo", help="fly one pursuit episode through MAVLink and show the outcome, a picture, a log and a recording",
+        description="Fly one episode of the pursuit game through MAVLink: a lockstep SITL serves each pursuer as "
+                    "an ArduPilot vehicle and flies the scripted enemy; the bridge flies the pursuers (the shipped "
+                    "policy if there is one, else the scripted pursuit). Writes run.mcap, run.rrd and demo.png into "
+                    "the run folder and prints the outcome.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--seed", type=int, default=7, help="episode seed")
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
                    help="scripted | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
+    p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity", help="setpoint mode")
     add_scenario_args(p)
     add_log_args(p)
     p.set_defaults(func=run)
 
 
+VERDICT = {"CAPTURED": "CAPTURED: the pursuers caught the enemy",
+           "BREACHED": "BREACHED: the enemy reached the protected asset",
+           "TIMEOUT": "TIMEOUT: no capture within the time limit (PA defended)",
+           "EVADER_LOST": "ENEMY LOST: it crashed (PA defended, not captured)"}
+
+
 def run(args: argparse.Namespace) -> int:
-    from policies.loader import PolicySpecError, default_spec, load_policy
+    from bridge.session import BridgeOptions
+    from bridge.setpoints import SetpointMode
+    from policies.loader import default_spec
     from sim.evaluate import episode_worlds
-    from sim.observe import observe
-    from sim.policy import combine
     from sim.render import save_png
-    from sim.step import step
-    from sim.world import Outcome
-    from swarm.cli import UserError
+    from swarm.commands.fly import fly_bridge, load, start_sitl, summary
+    from swarm.errors import UserError
 
     cfg = scenario_from_args(args)
     spec = args.pursuers or default_spec("pursuers")
-    try:
-        pursuers = load_policy(spec, cfg, "pursuers")
-        evader = load_policy(args.evader, cfg, "evader")
-    except (PolicySpecError, ValueError) as err:
-        raise UserError(str(err)) from None
+    pursuers, evader = load(spec, cfg, "pursuers"), load(args.evader, cfg, "evader")
     log, folder = open_run_log(args, "demo", cfg, args.seed, f"pursuers={spec} evader={args.evader}",
                                checkpoint=spec, default_rrd=True)
-    world = episode_worlds(cfg, args.seed, 0, 1, args.n_pursuers)
-    trail = [world.pos_m[0].copy()]
+    world_factory = lambda k: episode_worlds(cfg, args.seed, k, 1, args.n_pursuers)  # noqa: E731
     wall0 = time.time()
+    sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory)
+    urls = [e["tcp"] for e in sitl.sitl.endpoints]
+    print(f"swarm demo: SITL serving {len(urls)} pursuer(s) as ArduPilot vehicles (lockstep), seed {args.seed}; "
+          f"bridge flying pursuers={spec} with {args.mode} setpoints")
+    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True)
+    status = "failed"
     try:
-        while not world.done[0]:
-            view = world.read_only()
-            actions = combine(view, cfg, pursuers, evader)
-            obs = observe(world, cfg)
-            world, res = step(world, actions, cfg)
-            trail.append(world.pos_m[0].copy())
-            if log:
-                log.log_world(world, cfg, sim_time_s=float(world.step[0] * cfg.dt_s), obs=obs, actions=actions,
-                              rewards=res.rewards)
+        report = fly_bridge(cfg, pursuers, options, log, should_stop=lambda: sitl.over,
+                            say=lambda line: print(f"  {line}"))
+        status = "completed"
     finally:
+        sitl.stop()
         if log:
-            log.close()
-    outcome = Outcome(int(world.outcome[0]))
-    t_s = world.step[0] * cfg.dt_s
-    lost = int(world.present[0, :-1].sum() - world.alive[0, :-1].sum())
-    title = f"{outcome.name.lower()} at t = {t_s:.1f} s ({int(world.present[0, :-1].sum())} pursuers, {lost} lost)"
+            log.close(status)
+    episode = sitl.episode
+    if episode is None:
+        raise UserError(f"the episode did not end ({report.control.ended}); nothing to show")
+    world = episode.world
+    outcome = episode.outcome
+    t_s = float(world.step[0]) * cfg.dt_s
+    n = int(world.present[0, :-1].sum())
+    lost = int(n - world.alive[0, :-1].sum())
     picture = folder / "demo.png"
-    save_png(picture, world, cfg, trails=np.array(trail), title=title)
-    verdict = {Outcome.CAPTURED: "CAPTURED: the pursuers caught the enemy",
-               Outcome.BREACHED: "BREACHED: the enemy reached the protected asset",
-               Outcome.TIMEOUT: "TIMEOUT: no capture within the time limit (PA defended)",
-               Outcome.EVADER_LOST: "ENEMY LOST: it crashed (PA defended, not captured)"}[outcome]
-    print(f"outcome: {verdict} after {t_s:.1f} s simulated ({time.time() - wall0:.1f} s wall), "
+    save_png(picture, world, cfg, trails=np.array(episode.trajectory),
+             title=f"{outcome.name.lower()} at t = {t_s:.1f} s ({n} pursuers, {lost} lost; flown through MAVLink)")
+    print(f"bridge:  {summary(report)}")
+    print(f"outcome: {VERDICT[outcome.name]} after {t_s:.1f} s simulated ({time.time() - wall0:.1f} s wall), "
           f"{lost} pursuer(s) lost; pursuers={spec}, evader={args.evader}, seed {args.seed}")
     print(f"picture: {picture}")
     if log:

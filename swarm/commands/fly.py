@@ -1,0 +1,156 @@
+"""`swarm fly`: fly a policy through MAVLink with the bridge, on real autopilots (`--connect`, one per vehicle)
+or on a SITL it starts itself (`--sitl N`)."""
+
+from __future__ import annotations
+
+import argparse
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario_from_args
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "fly", help="fly a policy through MAVLink (ArduPilot / PX4 vehicles, or a SITL it starts)",
+        description="Connect to each vehicle (a pymavlink connection string per --connect: tcp:HOST:PORT, "
+                    "udpin:HOST:PORT, udpout:HOST:PORT, /dev/ttyACM0,57600), download the fence (NFZs) and the "
+                    "rally point (PA), follow the enemy from ADSB_VEHICLE, and send one setpoint per vehicle per "
+                    "tick. The i-th --connect is pursuer slot i. Vehicles are armed only with --arm. Ctrl-C or any "
+                    "fatal error puts every vehicle in hold (LOITER) before exiting.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--policy", default=None, metavar="SPEC",
+                   help="scripted | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
+    where = p.add_mutually_exclusive_group(required=True)
+    where.add_argument("--connect", action="append", metavar="URL", help="one vehicle's connection string")
+    where.add_argument("--sitl", type=int, metavar="N", help="start a SITL with N pursuers and fly it")
+    p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity",
+                   help="setpoints: velocity + yaw (LOCAL_NED) or acceleration + yaw rate (BODY_NED)")
+    p.add_argument("--arm", action="store_true", help="arm the named vehicles (never without this flag)")
+    p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default one tick per world step)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="the vehicles are a lockstep SITL: tick on each telemetry instant (with --sitl: start it so)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop (and hold) after S seconds of flight")
+    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+                   help="seconds to wait for each vehicle's HEARTBEAT")
+    p.add_argument("--alt", type=float, default=30.0, metavar="M", help="takeoff altitude (ArduPilot)")
+    g = p.add_argument_group("with --sitl")
+    g.add_argument("--seed", type=int, default=0, help="SITL episode seed")
+    g.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy flown by the SITL")
+    g.add_argument("--px4", action="store_true", help="the SITL announces PX4 (OFFBOARD) instead of ArduPilot")
+    add_scenario_args(p)
+    add_log_args(p)
+    p.set_defaults(func=run)
+
+
+@dataclass
+class SitlRun:
+    """A SITL serving one episode in a thread, and what it reports."""
+
+    sitl: object
+    thread: threading.Thread
+    episode: object = None
+
+    @property
+    def over(self) -> bool:
+        return bool(self.sitl.episodes_done)
+
+    def stop(self) -> None:
+        self.sitl.stop()
+        self.thread.join(5)
+
+
+def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, px4: bool = False,
+               world_factory=None) -> SitlRun:
+    from sim.sitl.modes import Flavor
+    from sim.sitl.server import Sitl, SitlError, SitlOptions
+    from swarm.errors import UserError
+
+    options = SitlOptions(n_pursuers=n_pursuers or 3, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
+                          if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT)
+    run = SitlRun(None, None)
+
+    def ended(episode) -> None:
+        run.episode = episode
+
+    try:
+        sitl = Sitl(cfg, options, evader, world_factory=world_factory, on_episode_end=ended)
+        sitl.open()
+    except SitlError as err:
+        raise UserError(str(err)) from None
+    run.sitl, run.thread = sitl, sitl.start_thread()
+    return run
+
+
+def load(spec: str, cfg, side: str):
+    from policies.loader import PolicySpecError, load_policy
+    from swarm.errors import UserError
+
+    try:
+        return load_policy(spec, cfg, side)
+    except (PolicySpecError, ValueError) as err:   # CheckpointError (incompatible spec) is a ValueError
+        raise UserError(str(err)) from None
+
+
+def fly_bridge(cfg, policy, options, log, should_stop=None, say=print):
+    """Bridge.fly with BridgeError shown as a user-facing error (no traceback)."""
+    from bridge.errors import BridgeError
+    from bridge.session import Bridge
+    from swarm.errors import UserError
+
+    try:
+        return Bridge(cfg, policy, options, log=log, say=say).fly(should_stop)
+    except BridgeError as err:
+        raise UserError(str(err)) from None
+
+
+def summary(report) -> str:
+    c = report.control
+    lat = np.array(c.latency_s) * 1e3
+    figures = f"p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms" if len(lat) else "n/a"
+    lost = "; ".join(f"{k}: {v}" for k, v in c.lost.items()) or "none"
+    return (f"{c.ticks} ticks ({c.missed_ticks} missed), telemetry-to-setpoint latency {figures}; "
+            f"vehicles lost: {lost}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from bridge.session import BridgeOptions
+    from bridge.setpoints import SetpointMode
+    from policies.loader import default_spec
+    from swarm.errors import UserError
+
+    cfg = scenario_from_args(args)
+    spec = args.policy or default_spec("pursuers")
+    policy = load(spec, cfg, "pursuers")
+    sitl = None
+    if args.sitl is not None:
+        if not 1 <= args.sitl <= cfg.n_pursuers_max:
+            raise UserError(f"--sitl {args.sitl}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
+        sitl = start_sitl(cfg, args.sitl, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4)
+        urls = [e["tcp"] for e in sitl.sitl.endpoints]
+        print(f"swarm fly: SITL with {args.sitl} vehicle(s) ({'PX4' if args.px4 else 'ArduPilot'}, "
+              f"{'lockstep' if args.lockstep else 'real time'}, seed {args.seed})")
+    else:
+        urls = args.connect
+    log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}", checkpoint=spec)
+    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep,
+                            rate_hz=args.rate, connect_timeout_s=args.connect_timeout, alt_m=args.alt,
+                            duration_s=args.duration)
+    status = "failed"
+    try:
+        report = fly_bridge(cfg, policy, options, log, should_stop=(lambda: sitl.over) if sitl else None)
+        status = "completed"
+    finally:
+        if sitl is not None:
+            sitl.stop()
+        if log is not None:
+            log.close(status)
+    print(f"swarm fly: {report.control.ended}; {summary(report)}")
+    if sitl is not None and sitl.sitl.episodes_done:
+        _, outcome, steps = sitl.sitl.episodes_done[0]
+        print(f"outcome: {outcome.name} after {steps * cfg.dt_s:.1f} s simulated")
+    if log is not None:
+        print(f"log:     {log.path}")
+    return 0
