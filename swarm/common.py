@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import warnings
 from pathlib import Path
 
 from sim.config import ScenarioConfig
+from swarm.errors import UserError
 
 RUNS_DIR = Path("runs")
 
@@ -22,8 +24,48 @@ def add_scenario_args(parser: argparse.ArgumentParser) -> None:
                    help="pursuers per episode (default: drawn from 3..6 per episode)")
 
 
+def load_scenario(path: str | Path) -> ScenarioConfig:
+    """`ScenarioConfig.load`, with a file that is not text reported as a user error as well."""
+    try:
+        return ScenarioConfig.load(path)
+    except UnicodeDecodeError as err:
+        raise UserError(f"{path}: not a TOML text file (byte {err.start} is not UTF-8)") from None
+
+
+def load_policy_arg(spec: str, cfg: ScenarioConfig, side: str):
+    """`policies.loader.load_policy` for a command-line SPEC: any problem with a named checkpoint file (missing,
+    truncated, tampered, foreign, incompatible, contents that do not fit an actor) is a one-line UserError."""
+    from policies.checkpoint import CheckpointError
+    from policies.loader import PolicySpecError, load_policy
+
+    is_file = Path(spec).is_file()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")      # torch's unpickler warnings about a file that is refused anyway
+        try:
+            return load_policy(spec, cfg, side)
+        except (PolicySpecError, CheckpointError) as err:
+            raise UserError(_one_line(str(err))) from None
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as err:
+            if not is_file:
+                if isinstance(err, ValueError):
+                    raise UserError(_one_line(str(err))) from None
+                raise
+            raise UserError(f"{spec}: not a usable {side} checkpoint (its contents do not fit an actor: "
+                            f"{type(err).__name__} {_one_line(str(err))})") from None
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    """An error message on one line: torch's unpickler explains itself over many lines, with advice to load the
+    file anyway, which is wrong for a file that failed its checks."""
+    if "Weights only load failed" in text:
+        head = text.split("(Weights only load failed", 1)[0].rstrip(" (")
+        return f"{head} (not tensors and plain data that load safely; refused, nothing in it was run)"
+    line = " ".join(text.split())
+    return line if len(line) <= limit else line[:limit] + " ..."
+
+
 def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
-    cfg = ScenarioConfig.load(args.scenario) if getattr(args, "scenario", None) else ScenarioConfig()
+    cfg = load_scenario(args.scenario) if getattr(args, "scenario", None) else ScenarioConfig()
     changes = {}
     if getattr(args, "speed_ratio", None) is not None:
         changes["speed_ratio"] = args.speed_ratio
@@ -31,7 +73,6 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
         changes["n_nfz"] = args.nfz
     n = getattr(args, "n_pursuers", None)
     if n is not None:
-        from swarm.cli import UserError
         if not 1 <= n <= cfg.n_pursuers_max:
             raise UserError(f"--n-pursuers {n}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
     return cfg.replace(**changes) if changes else cfg

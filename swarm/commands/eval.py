@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from swarm.common import add_scenario_args, scenario_from_args
+from swarm.common import add_scenario_args, load_policy_arg, scenario_from_args
 
 
 def register(subparsers) -> None:
@@ -34,7 +34,7 @@ def register(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from policies.loader import PolicySpecError, default_spec, load_policy
+    from policies.loader import default_spec
     from sim.evaluate import evaluate
     from swarm.cli import UserError
 
@@ -42,11 +42,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--episodes {args.episodes}: must be at least 1")
     cfg = scenario_from_args(args)
     pursuer_spec = args.pursuers or default_spec("pursuers")
-    try:
-        pursuers = load_policy(pursuer_spec, cfg, "pursuers")
-        evader = load_policy(args.evader, cfg, "evader")
-    except (PolicySpecError, ValueError) as err:
-        raise UserError(str(err)) from None
+    pursuers = load_policy_arg(pursuer_spec, cfg, "pursuers")
+    evader = load_policy_arg(args.evader, cfg, "evader")
     with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
         report = evaluate(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
                           progress=bar.update)

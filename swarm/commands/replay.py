@@ -29,6 +29,10 @@ def run(args: argparse.Namespace) -> int:
         log = open_run(args.run)
     except LogError as err:
         raise UserError(str(err)) from None
+    if not log.metadata and log.n_messages == 0:
+        raise UserError(f"{args.run}: no run-log record could be read (no run metadata, no messages): not a "
+                        f"swarm run log, or one cut short before its first record"
+                        + (f" ({log.cut_short_reason})" if log.cut_short else ""))
     print(log.describe())
     if args.to_bridge:
         return _to_bridge(log)

@@ -52,8 +52,9 @@ def register(subparsers) -> None:
 
 def _scenario(args: argparse.Namespace):
     from sim.config import ScenarioConfig
+    from swarm.common import load_scenario
 
-    cfg = ScenarioConfig.load(args.scenario) if args.scenario else ScenarioConfig()
+    cfg = load_scenario(args.scenario) if args.scenario else ScenarioConfig()
     changes = {}
     if args.nfz is not None:
         changes["n_nfz"] = args.nfz
@@ -108,16 +109,13 @@ def options_from_args(args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
-    from policies.loader import PolicySpecError, load_policy
     from sim.sitl.server import Sitl, SitlError
     from swarm.cli import UserError
+    from swarm.common import load_policy_arg
 
     cfg = _scenario(args)
     options = options_from_args(args)
-    try:
-        evader = load_policy(args.evader, cfg, "evader")
-    except PolicySpecError as err:
-        raise UserError(str(err)) from None
+    evader = load_policy_arg(args.evader, cfg, "evader")
 
     from swarm.common import open_run_log
 
