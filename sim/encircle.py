@@ -41,12 +41,16 @@ def rendezvous_points(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return world.pos_m[:, -1:, :] + offset
 
 
-def expected_pair_distance(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, U, U] d_expect_ij: the chord between the slots of pursuers i and j (m)."""
-    n = np.maximum(world.n_slots, 1)[:, None, None]
-    slot = world.slot[:, :-1]
-    gap = np.abs(slot[:, :, None] - slot[:, None, :])
-    return 2 * cfg.encircle_radius_m * np.abs(np.sin(np.pi * gap / n))
+def chord_table(cfg: ScenarioConfig, U: int) -> np.ndarray:
+    """[U + 1, U + 1] d_expect_ij by (slots on the circle n, slot gap): 2 R |sin(pi gap / n)| (cached)."""
+    cache = cfg.__dict__.setdefault("_chord_table_cache", {})
+    if U not in cache:
+        n = np.maximum(np.arange(U + 1), 1)[:, None]
+        gap = np.arange(U + 1)[None, :]
+        table = 2 * cfg.encircle_radius_m * np.abs(np.sin(np.pi * gap / n))
+        table.flags.writeable = False
+        cache[U] = table
+    return cache[U]
 
 
 def assign_slots(world: World, mask: np.ndarray | None = None) -> World:

@@ -18,65 +18,72 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.encircle import expected_pair_distance
 from sim.events import Events
+from sim.encircle import chord_table
 from sim.geometry import Geometry
 from sim.sensing import comms_neighbours
 from sim.world import World
-
-
-def _danger(dist_m: np.ndarray, cfg: ScenarioConfig) -> np.ndarray:
-    """Eq. 27 per pair, summed over the last axis (inf distances contribute 0)."""
-    zone = np.where(dist_m <= cfg.safe_dist_m, cfg.b_danger_per_m * (cfg.safe_dist_m - dist_m), 0.0)
-    zone = np.where(dist_m <= cfg.danger_dist_m, cfg.collision_reward, zone)
-    return zone.sum(axis=-1)
 
 
 def _hypot(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("...i,...i->...", v, v))
 
 
-def _progress_goal(world: World) -> np.ndarray:
-    """[B, A, 2]: the enemy's position for pursuers, the PA centre for the enemy."""
+def _goal_distance(world: World) -> np.ndarray:
+    """[B, A]: each pursuer's distance to the enemy, the enemy's distance to the PA centre."""
     goal = np.empty_like(world.pos_m)
     goal[:, :-1] = world.pos_m[:, -1:]
     goal[:, -1] = world.pa_center_m
-    return goal
+    return _hypot(world.pos_m - goal)
 
 
 def rewards(before: World, after: World, geom_after: Geometry, events: Events, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A] reward of every UAV for the step from `before` to `after`."""
     U = before.n_pursuer_slots
-    dist = geom_after.agent_dist_m                                                   # [B, A, A] view
-    terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward    # [B], pursuers' view
 
     # Danger (eq. 27) for everyone at once: pursuers against teammates and NFZ edges, the enemy against pursuers
-    # and NFZ edges. The pursuer-enemy pair is not a danger to the pursuer (coming close is the point).
-    pair = geom_after.dist_m.copy()                                                  # agents, then NFZ edges
+    # and NFZ edges (one object axis: agents, then NFZs). The pursuer-enemy pair is no danger to the pursuer
+    # (coming close is the point).
+    pair = geom_after.dist_m.copy()
     pair[:, :U, U] = np.inf
-    danger = _danger(pair, cfg)                                                      # [B, A]
+    zone = np.where(pair <= cfg.safe_dist_m, cfg.b_danger_per_m * (cfg.safe_dist_m - pair), 0.0)
+    zone[pair <= cfg.danger_dist_m] = cfg.collision_reward
+    danger = zone.sum(axis=2)                                                        # [B, A]
 
     # Progress (eq. 26, eq. 30): pursuers toward the enemy, the enemy toward the PA.
-    d_before = _hypot(before.pos_m - _progress_goal(before))
-    d_after = _hypot(after.pos_m - _progress_goal(after))
-    progress = cfg.b_all_per_m * (d_before - d_after)
-    bound = np.where(events.out_of_bounds, cfg.bound_reward, 0.0)
+    d_after = _goal_distance(after)
+    progress = cfg.b_all_per_m * (_goal_distance(before) - d_after)
 
-    # Formation (eq. 25), pursuers only.
+    # Formation (eq. 25), pursuers only: mean |d_ij - d_expect_ij| over comms neighbours.
     nbr, nbr_ok = comms_neighbours(after, geom_after, cfg)
     if nbr.shape[2]:
         rows = np.arange(before.batch_size)[:, None, None], np.arange(U)[None, :, None]
-        d_ij = dist[rows[0], rows[1], nbr]
-        d_exp = expected_pair_distance(before, cfg)[rows[0], rows[1], nbr]
-        gap = np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0).sum(axis=2) / np.maximum(nbr_ok.sum(axis=2), 1)
+        d_ij = geom_after.dist_m[rows[0], rows[1], nbr]
+        slot = before.slot[:, :U]
+        gap = np.abs(slot[:, :, None] - slot[rows[0], nbr])
+        d_exp = chord_table(cfg, U)[before.n_slots[:, None, None], gap]
+        spread = np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0).sum(axis=2) / np.maximum(nbr_ok.sum(axis=2), 1)
     else:
-        gap = np.zeros((before.batch_size, U))
-    r_single = cfg.b_neighbour_per_m * gap + cfg.b_target_per_m * np.abs(d_after[:, :U] - cfg.encircle_radius_m)
+        spread = 0.0
+    r_single = cfg.b_neighbour_per_m * spread + cfg.b_target_per_m * np.abs(d_after[:, :U] - cfg.encircle_radius_m)
 
-    reward = np.empty_like(progress)
-    reward[:, :U] = (cfg.c_single * r_single + cfg.c_all * progress[:, :U] + cfg.c_danger * danger[:, :U]
-                     + cfg.c_bound * bound[:, :U] + terminal[:, None])
-    reward[:, -1] = (cfg.evader_b_all * progress[:, -1] + cfg.evader_b_danger * danger[:, -1]
-                     + cfg.evader_b_bound * bound[:, -1] - terminal)
+    weights = _weights(cfg, U)                                                       # [3, A]: progress, danger, bound
+    reward = weights[0] * progress + weights[1] * danger + weights[2] * events.out_of_bounds
+    reward[:, :U] += cfg.c_single * r_single
+    # Terminal (project choice): + capture / - breach for pursuers, the opposite for the enemy.
+    terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward
+    reward += terminal[:, None] * weights[3]
     earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)
+
+
+def _weights(cfg: ScenarioConfig, U: int) -> np.ndarray:
+    """[4, A] per-agent weights of progress, danger, bound reward and terminal sign (cached on the config)."""
+    cache = cfg.__dict__.setdefault("_reward_weights_cache", {})
+    if U not in cache:
+        w = np.empty((4, U + 1))
+        w[:, :U] = [[cfg.c_all], [cfg.c_danger], [cfg.c_bound * cfg.bound_reward], [1.0]]
+        w[:, U] = [cfg.evader_b_all, cfg.evader_b_danger, cfg.evader_b_bound * cfg.bound_reward, -1.0]
+        w.flags.writeable = False
+        cache[U] = w
+    return cache[U]
