@@ -37,8 +37,12 @@ def slot_angles(world: World) -> np.ndarray:
 def rendezvous_points(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, U, 2] ENU position of each pursuer's slot (m)."""
     angle = slot_angles(world)
-    offset = cfg.encircle_radius_m * np.stack([np.cos(angle), np.sin(angle)], axis=-1)
-    return world.pos_m[:, -1:, :] + offset
+    points = np.empty(angle.shape + (2,))
+    points[..., 0] = np.cos(angle)
+    points[..., 1] = np.sin(angle)
+    points *= cfg.encircle_radius_m
+    points += world.pos_m[:, -1:, :]
+    return points
 
 
 def chord_table(cfg: ScenarioConfig, U: int) -> np.ndarray:

@@ -23,6 +23,8 @@ from sim.config import ScenarioConfig
 from sim.geometry import Geometry
 from sim.world import Outcome, World
 
+_any = np.logical_or.reduce  # ndarray.any without its Python wrapper (hot path)
+
 
 @dataclass(frozen=True)
 class Events:
@@ -40,19 +42,19 @@ def detect(world: World, geom: Geometry, cfg: ScenarioConfig, active: np.ndarray
     """Events in `world` (positions already moved); `active` [B] marks worlds that stepped this time."""
     alive = world.alive & active[:, None]
     pos = world.pos_m
-    out = alive & ((pos < 0.0) | (pos > (cfg.width_m, cfg.height_m))).any(axis=2)
-    nfz = alive & (geom.nfz_edge_dist_m <= cfg.danger_dist_m).any(axis=2)
+    out = alive & _any((pos < 0.0) | (pos > (cfg.width_m, cfg.height_m)), 2)
+    nfz = alive & _any(geom.nfz_edge_dist_m <= cfg.danger_dist_m, 2)
     U = world.n_pursuer_slots
     uav = np.zeros_like(alive)
-    uav[:, :U] = alive[:, :U] & (geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m).any(axis=2)
+    uav[:, :U] = alive[:, :U] & _any(geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m, 2)
     lost = out | nfz | uav
 
     still = alive & ~lost
     near = still[:, :U] & (geom.agent_dist_m[:, :U, -1] <= cfg.capture_radius_m)          # [B, U]
     evader_flying = still[:, -1]
-    captured = evader_flying & near.any(axis=1)
+    captured = evader_flying & _any(near, 1)
     to_pa = pos[:, -1] - world.pa_center_m
-    breached = evader_flying & (np.einsum("bi,bi->b", to_pa, to_pa) <= world.pa_radius_m ** 2)
+    breached = evader_flying & (to_pa[:, 0] ** 2 + to_pa[:, 1] ** 2 <= world.pa_radius_m ** 2)
     evader_lost = lost[:, -1]
     timeout = active & (world.step >= cfg.max_steps)
 

@@ -46,7 +46,10 @@ def observation_spec(cfg: ScenarioConfig) -> dict:
 
 def goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2] ENU goal point of each UAV: pursuers their rendezvous slot, the enemy the PA centre."""
-    return np.concatenate([rendezvous_points(world, cfg), world.pa_center_m[:, None, :]], axis=1)
+    goal = np.empty_like(world.pos_m)
+    goal[:, :-1] = rendezvous_points(world, cfg)
+    goal[:, -1] = world.pa_center_m
+    return goal
 
 
 def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> np.ndarray:

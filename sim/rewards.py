@@ -26,7 +26,7 @@ from sim.world import World
 
 
 def _hypot(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("...i,...i->...", v, v))
+    return np.hypot(v[..., 0], v[..., 1])
 
 
 def _goal_distance(world: World) -> np.ndarray:
@@ -48,7 +48,7 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
     pair[:, :U, U] = np.inf
     zone = np.where(pair <= cfg.safe_dist_m, cfg.b_danger_per_m * (cfg.safe_dist_m - pair), 0.0)
     zone[pair <= cfg.danger_dist_m] = cfg.collision_reward
-    danger = zone.sum(axis=2)                                                        # [B, A]
+    danger = np.add.reduce(zone, 2)                                                       # [B, A]
 
     # Progress (eq. 26, eq. 30): pursuers toward the enemy, the enemy toward the PA.
     d_after = _goal_distance(after)
@@ -62,7 +62,7 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
         slot = before.slot[:, :U]
         gap = np.abs(slot[:, :, None] - slot[rows[0], nbr])
         d_exp = chord_table(cfg, U)[before.n_slots[:, None, None], gap]
-        spread = np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0).sum(axis=2) / np.maximum(nbr_ok.sum(axis=2), 1)
+        spread = np.add.reduce(np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0), 2) / np.maximum(np.add.reduce(nbr_ok, 2), 1)
     else:
         spread = 0.0
     r_single = cfg.b_neighbour_per_m * spread + cfg.b_target_per_m * np.abs(d_after[:, :U] - cfg.encircle_radius_m)

@@ -33,7 +33,7 @@ def check_actions(world: World, actions: np.ndarray) -> None:
     if actions.shape != expected:
         raise ActionError(f"actions must have shape {expected} (worlds, agents, [accel, heading rate]), "
                           f"got {actions.shape}")
-    if np.isfinite(actions).all():
+    if np.isfinite(np.add.reduce(actions, axis=None)):  # one reduction on the hot path
         return
     bad = ~np.isfinite(actions).all(axis=2) & world.alive
     if bad.any():
@@ -58,7 +58,7 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     v_min, v_max = speed_limits(cfg, world.n_agents)
     pos, speed, heading = integrate(world.pos_m, world.speed_m_s, world.heading_rad, accel, rate, cfg.dt_s,
                                     v_min, v_max)
-    if not moving.all():
+    if not np.logical_and.reduce(moving, axis=None):
         pos = np.where(moving[..., None], pos, world.pos_m)
         speed = np.where(moving, speed, world.speed_m_s)
         heading = np.where(moving, heading, world.heading_rad)
@@ -66,13 +66,13 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     geom = geometry(moved)
     events = detect(moved, geom, cfg, active)
     reward = rewards(world, moved, geom, events, cfg)
-    if events.lost.any():
+    if np.logical_or.reduce(events.lost, axis=None):
         alive = moved.alive & ~events.lost
         geom_after = without_agents(geom, events.lost)
     else:
         alive, geom_after = moved.alive, geom
     after = moved.replace(alive=alive, outcome=events.outcome)
-    changed = (alive[:, :-1].sum(axis=1) != world.n_slots) & active
-    if changed.any():
+    changed = (np.add.reduce(alive[:, :-1], 1) != world.n_slots) & active
+    if np.logical_or.reduce(changed, axis=None):
         after = assign_slots(after, changed)
     return after, StepResult(reward, events.lost, events.outcome, events, geom_after)
