@@ -4,6 +4,7 @@ Measured in the same run: (1) the reference, eq. 2 kinematics alone on the same 
 (`sim.step.step` + `sim.observe.observe`: physics, sensing, events, rewards, observations) at B = 1, 64, 1024, 8192
 with 6 pursuers, 1 enemy and 6 NFZs; (3) the PettingZoo env (B = 1), dicts in and out. The figure to read is the
 ratio to the reference, which is robust to the machine's load; absolute rates are printed beside it.
+Each rate is the best of 5 bursts.
 """
 
 from __future__ import annotations
@@ -23,16 +24,21 @@ from sim.world import speed_limits
 BATCH_SIZES = (1, 64, 1024, 8192)
 
 
-def _rate(fn, min_time_s: float) -> float:
-    """Calls per second of fn(), timed over at least min_time_s after one warm-up call."""
+def _rate(fn, min_time_s: float, repeats: int = 5) -> float:
+    """Calls per second of fn(): the best of `repeats` timed bursts of about min_time_s / repeats each, after one
+    warm-up call (the best burst is the one least disturbed by other work on the machine, as with timeit)."""
     fn()
-    calls, start = 0, time.perf_counter()
-    while True:
-        fn()
-        calls += 1
-        elapsed = time.perf_counter() - start
-        if elapsed >= min_time_s:
-            return calls / elapsed
+    best = 0.0
+    for _ in range(repeats):
+        calls, start = 0, time.perf_counter()
+        while True:
+            fn()
+            calls += 1
+            elapsed = time.perf_counter() - start
+            if elapsed >= min_time_s / repeats:
+                break
+        best = max(best, calls / elapsed)
+    return best
 
 
 def _full_step(cfg: ScenarioConfig, batch: int):
