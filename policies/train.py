@@ -360,8 +360,11 @@ class Trainer:
         }
 
     def load_state_dict(self, state: dict, where: str = "checkpoint") -> None:
-        if state["config"] != self.cfg.to_dict():
-            diff = [k for k in state["config"] if state["config"][k] != self.cfg.to_dict().get(k)]
+        # The episode budget may grow (extending a finished run equals a longer uninterrupted one); nothing else.
+        stored, current = dict(state["config"]), self.cfg.to_dict()
+        stored.pop("episodes"), current.pop("episodes")
+        if stored != current:
+            diff = [k for k in stored if stored[k] != current.get(k)]
             raise ckpt.CheckpointError(f"{where}: the run was started with a different config "
                                        f"(differs in: {', '.join(diff)}); resume without changing options")
         ckpt.check_spec(state["obs_spec"], self.scenario, where)
