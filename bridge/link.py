@@ -76,7 +76,11 @@ class Link:
             if self._sock is not None:
                 self._close("connection closed by the vehicle")
             return []
-        now_ns = time.time_ns()
+        return self.decode(data, time.time_ns())
+
+    def decode(self, data: bytes, now_ns: int) -> list:
+        """The messages in `data` (bytes as read from the link at now_ns), through this link's codec; bad frames
+        counted and dropped, good ones handed to the tap. `bridge.replay_check` feeds recorded bytes here."""
         good = []
         for msg in self.codec.parse_buffer(data) or ():
             if msg.get_type() == "BAD_DATA":

@@ -7,8 +7,10 @@ vehicle on Ctrl-C or any fatal error before the links close.
 
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import dataclass, field
+import time
+from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 from bridge import setup
@@ -43,6 +45,17 @@ class BridgeOptions:
     record: bool = False
 
 
+BRIDGE_METADATA = "swarm.bridge"     # MCAP metadata record: how the bridge flew (what a replay needs)
+
+
+def bridge_record(options: BridgeOptions, sysids: list[int | None], period_s: float) -> dict[str, str]:
+    """The `swarm.bridge` record: the options, the control period and each slot's system id (slot order is
+    link order), so `bridge.replay_check` can fly the same bridge on the recorded frames."""
+    opts = {k: (v.value if isinstance(v, SetpointMode) else v) for k, v in asdict(options).items()}
+    return {"options": json.dumps(opts, sort_keys=True), "period_s": repr(float(period_s)),
+            "sysids": json.dumps([None if s is None else int(s) for s in sysids]), "dialect": DIALECT}
+
+
 @dataclass
 class FlightReport:
     control: ControlReport
@@ -52,26 +65,20 @@ class FlightReport:
 
 class Bridge:
     def __init__(self, cfg: ScenarioConfig, policy: Callable, options: BridgeOptions, log=None,
-                 say: Callable[[str], None] = print):
+                 say: Callable[[str], None] = print, clock: Callable[[], float] = time.monotonic):
         if not options.urls:
             raise BridgeError("no vehicle named: give at least one connection string")
         self.cfg, self.policy, self.opt, self.log, self.say = cfg, policy, options, log, say
+        self.clock = clock
         self.period_s = 1.0 / options.rate_hz if options.rate_hz else cfg.dt_s
         if not (math.isfinite(self.period_s) and self.period_s > 0):
             raise BridgeError(f"control rate {options.rate_hz} Hz is not a positive rate")
         self.link: SwarmLink | None = None
 
     def fly(self, should_stop: Callable[[], bool] | None = None) -> FlightReport:
-        links: list[Link] = []
-        try:
-            for url in self.opt.urls:
-                links.append(Link.open(url, self.opt.connect_timeout_s))
-        except BridgeError:
-            for link in links:
-                link.close()
-            raise
+        links = self._open_links()
         vehicles = [VehicleState(i, url) for i, url in enumerate(self.opt.urls)]
-        self.link = link = SwarmLink(links, vehicles, EnemyTrack(self.opt.enemy_icao), on_event=self._event)
+        self.link = link = self._swarm_link(links, vehicles)
         if self.log is not None:
             for lk, v in zip(links, vehicles):
                 lk.tap = self._tap(v)
@@ -86,9 +93,27 @@ class Bridge:
         finally:
             link.close()
 
+    def _open_links(self) -> list[Link]:
+        """One Link per connection string, in slot order (a replay overrides this)."""
+        links: list[Link] = []
+        try:
+            for url in self.opt.urls:
+                links.append(Link.open(url, self.opt.connect_timeout_s))
+        except BridgeError:
+            for link in links:
+                link.close()
+            raise
+        return links
+
+    def _swarm_link(self, links: list[Link], vehicles: list[VehicleState]) -> SwarmLink:
+        return SwarmLink(links, vehicles, EnemyTrack(self.opt.enemy_icao), on_event=self._event, clock=self.clock)
+
     def _fly(self, link: SwarmLink, should_stop) -> FlightReport:
         opt, cfg, say = self.opt, self.cfg, self.say
         setup.await_heartbeats(link, opt.connect_timeout_s)
+        if self.log is not None:
+            self.log.log_metadata(BRIDGE_METADATA, bridge_record(opt, [v.sysid for v in link.vehicles],
+                                                                 self.period_s))
         try:
             setup.identify_all(link)
         finally:
@@ -120,7 +145,7 @@ class Bridge:
             mode=opt.mode, period_s=self.period_s, sync=opt.sync, heartbeat_timeout_s=opt.heartbeat_timeout_s,
             enemy_stale_s=opt.enemy_stale_s, landed_state=streams["landed_state"],
             enemy_local=streams["enemy_local"], duration_s=opt.duration_s, record=opt.record),
-            say, log=self.log, should_stop=should_stop)
+            say, log=self.log, should_stop=should_stop, clock=self.clock)
         report = control.run()
         if report.ended != "stopped":
             self._hold_everyone(report.ended)

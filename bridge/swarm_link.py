@@ -23,17 +23,30 @@ class SwarmLink:
         self.links, self.vehicles, self.enemy = links, vehicles, enemy
         self.on_event = on_event or (lambda v, kind, detail: None)
         self.clock = clock
-        self.selector = selectors.DefaultSelector()
-        for i, link in enumerate(links):
-            self.selector.register(link.fileno(), selectors.EVENT_READ, i)
+        self.selector = self._open_selector()
         self.last_rx_wall_s = -1.0         # when the latest batch of messages was read
         self.rx_messages = 0
+
+    def _open_selector(self):
+        selector = selectors.DefaultSelector()
+        for i, link in enumerate(self.links):
+            selector.register(link.fileno(), selectors.EVENT_READ, i)
+        return selector
+
+    def _ready(self, timeout_s: float) -> list[int]:
+        """Wait up to timeout_s; the slots of the links with input (a replay overrides this and the clock)."""
+        return [key.data for key, _ in self.selector.select(max(0.0, timeout_s))]
+
+    def _done_with(self, i: int) -> None:
+        """Link i closed: stop selecting on it."""
+        for key in list(self.selector.get_map().values()):
+            if key.data == i:
+                self.selector.unregister(key.fd)
 
     def pump(self, timeout_s: float) -> int:
         """Wait up to timeout_s for input, then read and dispatch everything there; returns messages handled."""
         handled = 0
-        for key, _ in self.selector.select(max(0.0, timeout_s)):
-            i = key.data
+        for i in self._ready(timeout_s):
             link, vehicle = self.links[i], self.vehicles[i]
             messages = link.read()
             now = self.clock()
@@ -48,7 +61,7 @@ class SwarmLink:
                 for kind, detail in vehicle.handle(msg, now):
                     self.on_event(vehicle, kind, detail)
             if link.closed:
-                self.selector.unregister(key.fd)
+                self._done_with(i)
         for link in self.links:
             link.flush()
         self.rx_messages += handled

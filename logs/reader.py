@@ -48,6 +48,7 @@ class RunLogFile:
         self.path = path
         self.metadata: dict[str, str] = {}
         self.end: dict[str, str] | None = None
+        self.records: dict[str, dict[str, str]] = {}      # every metadata record by name (the first of each)
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.message_counts: dict[str, int] = {}
@@ -87,6 +88,7 @@ class RunLogFile:
             elif isinstance(record, Schema):
                 self.schemas.setdefault(record.id, record)
             elif isinstance(record, Metadata):
+                self.records.setdefault(record.name, dict(record.metadata))
                 if record.name == METADATA_RUN:
                     self.metadata = dict(record.metadata)
                 elif record.name == METADATA_END:

@@ -170,6 +170,10 @@ class RunLog:
             out.append((ch[S.T_LOG], t_ns, t_ns, 0, _proto(fox.log_line(ev.text(), t_ns, level, "world"))))
         return out
 
+    def log_metadata(self, name: str, record: dict[str, str]) -> None:
+        """An extra MCAP metadata record (flat strings), e.g. `swarm.bridge`; never dropped."""
+        self._w.add_metadata(name, record)
+
     # -- MAVLink and the link ----------------------------------------------------------------------------
     def log_mavlink(self, raw: bytes, direction: str, sysid: int, t_ns: int | None = None,
                     dialect: str = "ardupilotmega") -> bool:

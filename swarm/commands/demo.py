@@ -43,14 +43,14 @@ def run(args: argparse.Namespace) -> int:
     from policies.loader import default_spec
     from sim.evaluate import episode_worlds
     from sim.render import save_png
-    from swarm.commands.fly import fly_bridge, load, start_sitl, summary
+    from swarm.commands.fly import checkpoint_of, fly_bridge, load, start_sitl, summary
     from swarm.errors import UserError
 
     cfg = scenario_from_args(args)
     spec = args.pursuers or default_spec("pursuers")
     pursuers, evader = load(spec, cfg, "pursuers"), load(args.evader, cfg, "evader")
     log, folder = open_run_log(args, "demo", cfg, args.seed, f"pursuers={spec} evader={args.evader}",
-                               checkpoint=spec, default_rrd=True)
+                               checkpoint=checkpoint_of(spec), default_rrd=True)
     world_factory = lambda k: episode_worlds(cfg, args.seed, k, 1, args.n_pursuers)  # noqa: E731
     wall0 = time.time()
     sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory)

@@ -94,6 +94,13 @@ def load(spec: str, cfg, side: str):
         raise UserError(str(err)) from None
 
 
+def checkpoint_of(spec: str) -> str:
+    """The file a pursuers SPEC names (`pretrained` is the shipped checkpoint), for the run's sha256."""
+    from policies.loader import PRETRAINED
+
+    return str(PRETRAINED["pursuers"]) if spec == "pretrained" else spec
+
+
 def fly_bridge(cfg, policy, options, log, should_stop=None, say=print):
     """Bridge.fly with BridgeError shown as a user-facing error (no traceback)."""
     from bridge.errors import BridgeError
@@ -134,7 +141,8 @@ def run(args: argparse.Namespace) -> int:
               f"{'lockstep' if args.lockstep else 'real time'}, seed {args.seed})")
     else:
         urls = args.connect
-    log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}", checkpoint=spec)
+    log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}",
+                               checkpoint=checkpoint_of(spec))
     options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep,
                             rate_hz=args.rate, connect_timeout_s=args.connect_timeout, alt_m=args.alt,
                             duration_s=args.duration)

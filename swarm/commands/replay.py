@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 from pathlib import Path
 
 
@@ -16,7 +17,8 @@ def register(subparsers) -> None:
     p.add_argument("--rerun", nargs="?", const="spawn", metavar="URL",
                    help="stream to a viewer: a gRPC URL (rerun+http://HOST:PORT/proxy), or no value to spawn one")
     p.add_argument("--to-bridge", action="store_true",
-                   help="feed the recorded MAVLink frames through the bridge and compare its setpoints byte for byte")
+                   help="fly the bridge again on the recorded telemetry frames (with the logged policy and scenario) and "
+                        "compare its setpoints with the recorded ones byte for byte; exit 1 on a difference")
     p.set_defaults(func=run)
 
 
@@ -65,13 +67,48 @@ def _to_rerun(log, args: argparse.Namespace) -> int:
 
 
 def _to_bridge(log) -> int:
+    from bridge.replay_check import ReplayError, check_setpoints, scenario_of
     from swarm.cli import UserError
 
     try:
-        from bridge.replay_check import check_setpoints  # the bridge's own decoder + policy
-    except ImportError:
-        raise UserError("--to-bridge needs the bridge package (bridge.replay_check), which is not built yet; "
-                        "the log's /mavlink/<sysid>/from_vehicle and /to_vehicle channels hold what it will compare")
-    result = check_setpoints(log)
+        cfg = scenario_of(log)
+        policy, spec = policy_of(log, cfg)
+        print(f"replaying the recorded telemetry into the bridge: pursuers={spec}")
+        result = check_setpoints(log, policy, cfg)
+    except ReplayError as err:
+        raise UserError(str(err)) from None
     print(result)
-    return 0 if getattr(result, "ok", False) else 1
+    return 0 if result.ok else 1
+
+
+def pursuer_spec(log) -> str:
+    """The pursuers' policy SPEC a run flew: `pursuers=SPEC` in the run's `policy` metadata (demo, fly)."""
+    text = log.metadata.get("policy", "")
+    match = re.search(r"(?:^|\s)pursuers=(\S+)", text)
+    return match.group(1) if match else text.strip()
+
+
+def policy_of(log, cfg):
+    """(the policy, its SPEC) as logged; a checkpoint must be the very file the run flew (same sha256)."""
+    from logs.metadata import file_sha256
+    from policies.loader import PRETRAINED
+    from swarm.cli import UserError
+    from swarm.commands.fly import load
+
+    spec = pursuer_spec(log)
+    if not spec:
+        raise UserError(f"{log.path}: the run metadata names no policy to replay into the bridge")
+    path = PRETRAINED["pursuers"] if spec == "pretrained" else Path(spec)
+    if spec == "pretrained" or path.suffix == ".pt" or path.exists():
+        logged = log.metadata.get("policy_checkpoint_sha256", "")
+        if not path.is_file():
+            raise UserError(f"{log.path}: the run flew the checkpoint {path}, which is not on disk here")
+        if not logged:
+            raise UserError(f"{log.path}: the run flew the checkpoint {path} but logged no sha256 of it, so the "
+                            f"file on disk cannot be shown to be the one flown; refusing to compare")
+        on_disk = file_sha256(path)
+        if on_disk != logged:
+            raise UserError(f"{path}: this checkpoint (sha256 {on_disk[:16]}...) is not the one the run flew (sha256 "
+                            f"{logged[:16]}...); its setpoints would differ for that reason alone. Restore the "
+                            f"checkpoint the run flew to compare the bridge")
+    return load(spec, cfg, "pursuers"), spec
