@@ -1,0 +1,112 @@
+"""`swarm faults`: the whole stack under faults. `swarm faults loss` (success rate against link loss) and
+`swarm faults soak` (50 vehicles and the bridge for 10 minutes, memory and latency sampled)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "faults", help="the stack under faults: success rate against link loss; a long soak",
+        description="Runs of SITL + fault proxy + bridge (code: swarm/faults.py, sim/sitl/faults.py).")
+    sub = p.add_subparsers(dest="fault_command", metavar="RUN", required=True)
+    loss = sub.add_parser(
+        "loss", help="success rate of a policy flown through a lossy, delaying, reordering link",
+        description="The same episodes at each loss rate, flown by the bridge through a fault proxy to a real-time "
+                    "SITL (speedup F). The link is set up clean and turns lossy when the bridge starts flying. The "
+                    "in-process figure for the same episodes is printed as a reference.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    loss.add_argument("--rates", default="0,0.1,0.2,0.3", metavar="P,P,...", help="loss rates, each direction")
+    loss.add_argument("--episodes", type=int, default=10, help="episodes per loss rate")
+    loss.add_argument("--seed", type=int, default=2000, help="episode seed (held out from training)")
+    loss.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
+    loss.add_argument("--evader", default="scripted", metavar="SPEC")
+    loss.add_argument("--n-pursuers", type=int, default=None, metavar="N", help="pursuers (default drawn 3..6)")
+    loss.add_argument("--speedup", type=float, default=10.0, metavar="F", help="SITL real time x F")
+    loss.add_argument("--delay", type=float, default=0.01, metavar="S", help="one-way delay (wall s) when lossy")
+    loss.add_argument("--jitter", type=float, default=0.02, metavar="S", help="extra random delay (wall s)")
+    loss.add_argument("--json", metavar="FILE", help="also write every episode and the table as JSON")
+    loss.set_defaults(func=run_loss)
+    soak = sub.add_parser(
+        "soak", help="SITL with many vehicles and the bridge for a long run; memory and latency over time",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    soak.add_argument("--vehicles", type=int, default=50)
+    soak.add_argument("--seconds", type=float, default=600.0)
+    soak.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="bridge control rate")
+    soak.add_argument("--sample", type=float, default=10.0, metavar="S", help="seconds between memory samples")
+    soak.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    soak.set_defaults(func=run_soak)
+
+
+def run_loss(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from policies.loader import default_spec
+    from sim.config import ScenarioConfig
+    from swarm.common import load_policy_arg
+    from swarm.errors import UserError
+    from swarm.faults import fly_episode, in_process_reference, summarise
+
+    try:
+        rates = [float(x) for x in args.rates.split(",")]
+    except ValueError:
+        raise UserError(f"--rates {args.rates!r}: expected comma-separated numbers in [0, 1]") from None
+    if not all(0 <= r <= 1 for r in rates) or args.episodes < 1 or args.speedup <= 0:
+        raise UserError("--rates in [0, 1], --episodes >= 1, --speedup > 0")
+    cfg = ScenarioConfig()
+    spec = args.pursuers or default_spec("pursuers")
+    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    print(f"swarm faults loss: pursuers={spec} evader={args.evader}, {args.episodes} episodes per rate, seed "
+          f"{args.seed}, SITL real time x{args.speedup:g}, delay {args.delay:g} s + jitter {args.jitter:g} s when lossy")
+    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
+    print(f"  in-process (no MAVLink): captured {ref.captured}/{ref.episodes}")
+    results = []
+    for rate in rates:
+        for k in range(args.episodes):
+            r = fly_episode(cfg, pursuers, evader, args.seed, k, rate, args.speedup, args.delay, args.jitter,
+                            args.n_pursuers)
+            results.append(r)
+            print(f"  loss {rate:4.0%} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
+                  f"pursuers ({r.lost_pursuers} lost), {r.ticks} ticks ({r.missed_ticks} missed), "
+                  f"{r.dropped}/{r.frames} frames dropped, {r.wall_s:.1f} s" + (f"; {r.error}" if r.error else ""),
+                  flush=True)
+    rows = summarise(results)
+    print("\n| loss (each way) | episodes | captured | success | 95% CI | outcomes | frames dropped | errors |")
+    print("|---:|---:|---:|---:|---|---|---:|---:|")
+    print(f"| in-process | {ref.episodes} | {ref.captured} | {ref.captured / ref.episodes:.0%} | "
+          f"[{ref.ci95[0]:.0%}, {ref.ci95[1]:.0%}] | | | |")
+    for row in rows:
+        outcomes = ", ".join(f"{k} {v}" for k, v in sorted(row.outcomes.items()))
+        print(f"| {row.loss:.0%} | {row.episodes} | {row.captured} | {row.captured / row.episodes:.0%} | "
+              f"[{row.ci95[0]:.0%}, {row.ci95[1]:.0%}] | {outcomes} | {row.dropped_share:.1%} | {row.errors} |")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"reference": asdict(ref), "rows": [asdict(r) for r in rows],
+                       "episodes": [asdict(r) for r in results]}, f, indent=2)
+    return 0
+
+
+def run_soak(args: argparse.Namespace) -> int:
+    from swarm.errors import UserError
+    from swarm.faults import soak
+
+    if args.vehicles < 1 or args.seconds <= 0 or args.rate <= 0:
+        raise UserError("--vehicles >= 1, --seconds > 0, --rate > 0")
+    print(f"swarm faults soak: {args.vehicles} vehicles (SITL child process, real time), bridge at {args.rate:g} Hz "
+          f"for {args.seconds:g} s", flush=True)
+    result = soak(args.vehicles, args.seconds, args.rate, args.sample, say=lambda s: print(s, flush=True))
+    lat = result["latency_ms"]
+    mem = result["memory"]
+    print(f"swarm faults soak: {result['ended']}; {result['ticks']} ticks, {result['missed_ticks']} missed, lost "
+          f"{result['lost'] or 'none'}; latency p50 {lat['p50']:.2f} ms p99 {lat['p99']:.2f} ms max {lat['max']:.1f} ms")
+    if mem:
+        print(f"  bridge RSS {mem[0]['bridge_rss_mib']} -> {mem[-1]['bridge_rss_mib']} MiB, SITL RSS "
+              f"{mem[0]['sitl_rss_mib']} -> {mem[-1]['sitl_rss_mib']} MiB over {mem[-1]['t_s']} s")
+    for row in result["latency_by_minute_ms"]:
+        print(f"  minute {row['minute']:2d}: p50 {row['p50']:.2f} ms, p99 {row['p99']:.2f} ms")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(result, f, indent=2)
+    return 0

@@ -1,0 +1,199 @@
+"""Fault runs of the whole stack (SITL + fault proxy + bridge): success rate against link loss, and a soak.
+
+- `loss_sweep`: for each loss rate, the same episodes (seed S, episodes 0..N-1, `sim.evaluate.episode_worlds`)
+  flown by the bridge through a `sim.sitl.faults.FaultProxy` to a real-time SITL (speedup F, the bridge at one
+  tick per world step). The link is set up clean and turns lossy (plus delay and jitter) when the bridge starts
+  flying, so the figure is the policy's tolerance of a lossy link in flight; a lossy set-up is reported apart.
+  The same episodes flown in-process (no MAVLink) are the reference row.
+- `soak`: a real-time SITL with N vehicles in a child process (a grid of circling pursuers, no episode end) and
+  the bridge at R Hz for S seconds; memory (RSS of both processes) and the bridge's telemetry-to-setpoint latency
+  sampled over time.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+
+
+@dataclass
+class EpisodeResult:
+    loss: float
+    episode: int
+    outcome: str
+    steps: int
+    pursuers: int
+    lost_pursuers: int
+    ticks: int
+    missed_ticks: int
+    dropped: int
+    frames: int
+    wall_s: float
+    ended: str
+    error: str = ""
+
+
+@dataclass
+class LossRow:
+    loss: float
+    episodes: int
+    captured: int
+    outcomes: dict = field(default_factory=dict)
+    ci95: tuple[float, float] = (0.0, 0.0)
+    mean_missed_ticks: float = 0.0
+    dropped_share: float = 0.0
+    errors: int = 0
+
+
+def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: float, speedup: float,
+                delay_s: float, jitter_s: float, n_pursuers: int | None, say=lambda s: None) -> EpisodeResult:
+    """Episode k of seed `seed` flown through a FaultProxy that turns lossy once the bridge flies."""
+    from bridge.errors import BridgeError
+    from bridge.session import Bridge, BridgeOptions
+    from sim.evaluate import episode_worlds
+    from sim.sitl.faults import FaultProxy, LinkFaults
+    from sim.sitl.server import Sitl, SitlOptions
+
+    world = episode_worlds(cfg, seed, k, 1, n_pursuers)
+    n = int(world.present[0, :-1].sum())
+    sitl = Sitl(cfg, SitlOptions(n_pursuers=n, tcp_base_port=0, speedup=speedup, episodes=1), evader,
+                world_factory=lambda _: world)
+    sitl.open()
+    thread = sitl.start_thread()
+    faults = LinkFaults(loss=loss, delay_s=delay_s, jitter_s=jitter_s)
+    start = time.monotonic()
+    error, report = "", None
+    with FaultProxy([e["tcp"] for e in sitl.endpoints], seed=seed * 1000 + k) as proxy:
+        def hear(line: str) -> None:
+            say(line)
+            if line.startswith("flying"):
+                proxy.set_faults(faults)
+
+        bridge = Bridge(cfg, pursuers, BridgeOptions(proxy.urls, arm=True, rate_hz=speedup / cfg.dt_s,
+                                                     connect_timeout_s=20.0), say=hear)
+        try:
+            report = bridge.fly(should_stop=lambda: bool(sitl.episodes_done))
+        except BridgeError as err:
+            error = str(err)
+        deadline = time.monotonic() + 5.0
+        while not sitl.episodes_done and time.monotonic() < deadline and report is not None:
+            time.sleep(0.05)
+    sitl.stop()
+    thread.join(5)
+    c = proxy.counters
+    ep = sitl.episode
+    outcome = sitl.episodes_done[0][1].name if sitl.episodes_done else ("ERROR" if error else "UNFINISHED")
+    ctl = report.control if report is not None else None
+    return EpisodeResult(
+        loss, k, outcome, int(ep.world.step[0]), n, int(n - ep.world.alive[0, :-1].sum()),
+        ctl.ticks if ctl else 0, ctl.missed_ticks if ctl else 0,
+        c["to_vehicle_dropped"] + c["from_vehicle_dropped"], c["to_vehicle_frames"] + c["from_vehicle_frames"],
+        time.monotonic() - start, ctl.ended if ctl else "", error)
+
+
+def summarise(results: list[EpisodeResult]) -> list[LossRow]:
+    from sim.evaluate import Rate
+
+    rows = []
+    for loss in sorted({r.loss for r in results}):
+        rs = [r for r in results if r.loss == loss]
+        captured = sum(r.outcome == "CAPTURED" for r in rs)
+        outcomes: dict[str, int] = {}
+        for r in rs:
+            outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
+        frames = sum(r.frames for r in rs)
+        rows.append(LossRow(loss, len(rs), captured, outcomes, Rate.of(captured, len(rs)).ci95,
+                            float(np.mean([r.missed_ticks for r in rs])),
+                            sum(r.dropped for r in rs) / frames if frames else 0.0, sum(bool(r.error) for r in rs)))
+    return rows
+
+
+def in_process_reference(cfg: ScenarioConfig, pursuers, evader, seed: int, episodes: int,
+                         n_pursuers: int | None) -> LossRow:
+    """The same episodes without MAVLink (sim.evaluate)."""
+    from sim.evaluate import evaluate
+
+    report = evaluate(cfg, pursuers, evader, episodes, seed, n_pursuers, batch_size=episodes)
+    d = report.to_dict()
+    captured = int(round(d["success"]["rate"] * episodes))
+    return LossRow(-1.0, episodes, captured, {"CAPTURED": captured}, tuple(d["success"]["ci95"]))
+
+
+# -- soak ---------------------------------------------------------------------------------------------------------
+_SOAK_SITL = r"""
+import json, sys
+from sim.sitl.bench import _bench_cfg, circling_evader, grid_world
+from sim.sitl.server import Sitl, SitlOptions
+n = int(sys.argv[1])
+cfg = _bench_cfg()
+world = grid_world(cfg, n)
+sitl = Sitl(cfg, SitlOptions(n_pursuers=1, tcp_base_port=0, speedup=1.0), circling_evader,
+            world_factory=lambda k: world)
+print(json.dumps([e["tcp"] for e in sitl.open()]), flush=True)
+sitl.serve()
+"""
+
+
+def rss_mib(pid: int | str = "self") -> float:
+    """Resident memory of a process in MiB (Linux /proc)."""
+    try:
+        with open(f"/proc/{pid}/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def soak(vehicles: int = 50, seconds: float = 600.0, rate_hz: float = 10.0, sample_s: float = 10.0,
+         say=print) -> dict:
+    """The soak run; a dict of samples and figures."""
+    from bridge.bench import circling
+    from bridge.session import Bridge, BridgeOptions
+    from sim.sitl.bench import _bench_cfg
+
+    cfg = _bench_cfg()
+    proc = subprocess.Popen([sys.executable, "-c", _SOAK_SITL, str(vehicles)], stdout=subprocess.PIPE, text=True)
+    samples: list[dict] = []
+    try:
+        urls = json.loads(proc.stdout.readline())
+        t0 = time.monotonic()
+        last = [-sample_s]
+
+        def sample() -> bool:
+            now = time.monotonic() - t0
+            if now - last[0] >= sample_s:
+                last[0] = now
+                row = {"t_s": round(now, 1), "bridge_rss_mib": round(rss_mib(), 1),
+                       "sitl_rss_mib": round(rss_mib(proc.pid), 1), "sitl_alive": proc.poll() is None}
+                samples.append(row)
+                say(f"  t {row['t_s']:7.1f} s  bridge RSS {row['bridge_rss_mib']:7.1f} MiB  SITL RSS "
+                    f"{row['sitl_rss_mib']:7.1f} MiB")
+            return False
+
+        bridge = Bridge(cfg, circling, BridgeOptions(urls, arm=True, rate_hz=rate_hz, duration_s=seconds,
+                                                     connect_timeout_s=30.0), say=lambda s: None)
+        report = bridge.fly(should_stop=sample).control
+    finally:
+        proc.kill()
+        proc.wait()
+    lat = np.array(report.latency_s) * 1e3
+    per_min = max(1, int(60 * rate_hz))
+    windows = [lat[i:i + per_min] for i in range(0, len(lat), per_min)]
+    return {
+        "vehicles": vehicles, "seconds": seconds, "rate_hz": rate_hz, "ticks": report.ticks,
+        "missed_ticks": report.missed_ticks, "lost": report.lost, "ended": report.ended,
+        "latency_ms": {"p50": float(np.percentile(lat, 50)) if len(lat) else None,
+                       "p99": float(np.percentile(lat, 99)) if len(lat) else None,
+                       "max": float(lat.max()) if len(lat) else None},
+        "latency_by_minute_ms": [{"minute": i, "p50": round(float(np.percentile(w, 50)), 2),
+                                  "p99": round(float(np.percentile(w, 99)), 2)} for i, w in enumerate(windows)
+                                 if len(w)],
+        "memory": samples,
+    }
