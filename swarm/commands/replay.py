@@ -67,10 +67,11 @@ def _to_rerun(log, args: argparse.Namespace) -> int:
 
 
 def _to_bridge(log) -> int:
-    from bridge.replay_check import ReplayError, check_setpoints, scenario_of
+    from bridge.replay_check import ReplayError, check_setpoints, options_of, scenario_of
     from swarm.cli import UserError
 
     try:
+        options_of(log)                      # a run the bridge flew, before loading anything
         cfg = scenario_of(log)
         policy, spec = policy_of(log, cfg)
         print(f"replaying the recorded telemetry into the bridge: pursuers={spec}")
