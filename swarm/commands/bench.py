@@ -10,7 +10,7 @@ import importlib
 TARGETS = {
     "sim": ("sim.bench", "run_bench_sim"),
     "sitl": ("sim.sitl.bench", "run_bench_sitl"),
-    "log": ("logs.bench", "run_bench_log"),
+    "log": ("swarm.log_cost", "run_bench_log"),       # logs.bench + a lockstep SITL + bridge run, logged or not
     "bridge": ("bridge.bench", "run_bench_bridge"),
 }
 

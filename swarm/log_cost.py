@@ -1,0 +1,125 @@
+"""`swarm bench log`: the log benchmark (`logs.bench`, messages per second) and what logging costs a lockstep SITL +
+bridge run, measured with and without logging in the same run.
+
+The flight case lives here, on the floor that may wire the SITL, the bridge and the log together (`logs/` imports
+neither `bridge/` nor `sim.sitl`). It flies the episode `swarm demo` flies, the same way: a lockstep SITL serving
+the pursuers in a thread of this process, the bridge flying the scripted pursuers over loopback TCP, the run
+logged by a `RunLog` as `swarm demo` logs it (raw MAVLink both ways, setpoints, link events, world, observations,
+actions). A lockstep run is compute-bound: the SITL steps as soon as every setpoint is in, so the wall time is
+the work of the SITL, the bridge and the policy, and logging shows up in it in full (the writer thread shares
+the process and its GIL). Rounds alternate without and with logging (same seed, same episode, same ticks).
+Reported per condition: the median wall time from the bridge's first connection to the file being complete
+(`RunLog.close` included), and the cost = with / without - 1 (target at most 10%).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+TARGET_COST = 0.10
+SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 3
+
+
+def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: Path | None = None) -> dict:
+    """One lockstep episode flown by the bridge; logged to log_path (MCAP; also rrd_path, a Rerun recording)
+    when given. Returns wall seconds (fly, and fly + closing the log), ticks, messages written and dropped."""
+    from bridge.session import Bridge, BridgeOptions
+    from logs.metadata import run_metadata
+    from logs.runlog import RunLog
+    from policies.scripted import evader, pursuers
+    from sim.evaluate import episode_worlds
+    from swarm.commands.fly import start_sitl
+
+    log = None
+    if log_path is not None:
+        sink = None
+        if rrd_path is not None:
+            from logs.rerun_sink import RerunSink
+            sink = RerunSink.create("bench", rrd_path=rrd_path, cfg=cfg)
+        log = RunLog.open(log_path, run_metadata("bench", cfg, seed=seed, policy="pursuers=scripted evader=scripted"),
+                          cfg=cfg, rerun_sink=sink)
+    sitl = start_sitl(cfg, None, seed, evader, lockstep=True,
+                      world_factory=lambda k: episode_worlds(cfg, seed, k, 1, n_pursuers))
+    urls = [e["tcp"] for e in sitl.sitl.endpoints]
+    t0, cpu0 = time.perf_counter(), time.process_time()
+    try:
+        report = Bridge(cfg, pursuers, BridgeOptions(urls, arm=True, sync=True), log=log,
+                        say=lambda s: None).fly(should_stop=lambda: sitl.over)
+        fly_s = time.perf_counter() - t0
+    finally:
+        sitl.stop()
+    stats = {"written": 0, "dropped": 0}
+    if log is not None:
+        stats = log.close()
+        if log._rerun is not None:
+            log._rerun.close()
+    total_s, cpu_s = time.perf_counter() - t0, time.process_time() - cpu0
+    return {"fly_s": fly_s, "total_s": total_s, "cpu_s": cpu_s, "ticks": report.control.ticks, "written": stats["written"],
+            "dropped": stats["dropped"], "lost": dict(report.control.lost)}
+
+
+def run_flight_log_cost(rounds: int = ROUNDS, seed: int = SEED, n_pursuers: int = N_PURSUERS,
+                        time_limit_s: float = TIME_LIMIT_S, rrd: bool = True, progress=None) -> dict:
+    """Alternate rounds without / with logging (and with logging plus a Rerun recording when rrd); the medians
+    and the cost of logging as a fraction of the run's wall time."""
+    from sim.config import ScenarioConfig
+
+    cfg = ScenarioConfig(time_limit_s=time_limit_s)
+    conditions = ["off", "mcap"] + (["mcap+rrd"] if rrd else [])
+    runs: dict[str, list[dict]] = {c: [] for c in conditions}
+    with tempfile.TemporaryDirectory(prefix="swarm-bench-logcost-") as tmp:
+        for r in range(rounds):
+            for c in conditions:
+                path = None if c == "off" else Path(tmp) / f"{c}-{r}.mcap"
+                rrd_path = Path(tmp) / f"{r}.rrd" if c == "mcap+rrd" else None
+                runs[c].append(fly_once(cfg, seed, n_pursuers, path, rrd_path))
+                if progress:
+                    progress(f"  round {r + 1}/{rounds} {c:9s} {runs[c][-1]['total_s']:.2f} s, "
+                             f"{runs[c][-1]['ticks']} ticks")
+    base = statistics.median(x["total_s"] for x in runs["off"])
+    result = {"seed": seed, "n_pursuers": n_pursuers, "time_limit_s": time_limit_s, "rounds": rounds,
+              "machine": f"{os.cpu_count()} CPUs", "target_cost": TARGET_COST, "conditions": {}}
+    for c, xs in runs.items():
+        med = statistics.median(x["total_s"] for x in xs)
+        result["conditions"][c] = {
+            "median_wall_s": med, "median_fly_s": statistics.median(x["fly_s"] for x in xs),
+            "median_cpu_s": statistics.median(x["cpu_s"] for x in xs),
+            "walls_s": [x["total_s"] for x in xs], "ticks": [x["ticks"] for x in xs],
+            "messages_per_run": xs[0]["written"], "dropped": sum(x["dropped"] for x in xs),
+            "cost": med / base - 1.0}
+    result["cost"] = result["conditions"]["mcap"]["cost"]
+    result["meets_target"] = result["cost"] <= TARGET_COST
+    result["same_episode"] = len({x["ticks"] for xs in runs.values() for x in xs}) == 1
+    return result
+
+
+def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS) -> dict:
+    """`swarm bench log`: logs.bench's message rates, then the logging cost of a lockstep SITL + bridge run."""
+    from logs.bench import run_bench_log as message_rates
+
+    if json_out:
+        with contextlib.redirect_stdout(io.StringIO()):
+            rates = message_rates(json_out=False, n=n)
+            flight = run_flight_log_cost(rounds)
+        summary = {**rates, "flight_logging_cost": flight}
+        print(json.dumps(summary, indent=2))
+        return summary
+    rates = message_rates(json_out=False, n=n)
+    print(f"logging a lockstep SITL + bridge run (swarm demo's episode: seed {SEED}, {N_PURSUERS} pursuers, "
+          f"{TIME_LIMIT_S:g} s limit; {rounds} rounds, conditions alternating)")
+    flight = run_flight_log_cost(rounds, progress=print)
+    base = flight["conditions"]["off"]["median_wall_s"]
+    for c, r in flight["conditions"].items():
+        print(f"  {c:9s} median {r['median_wall_s']:.3f} s ({r['ticks'][0]} ticks, {r['messages_per_run']} "
+              f"messages logged, {r['dropped']} dropped, process CPU {r['median_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s")
+    print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time: "
+          + ("meets" if flight["meets_target"] else "misses") + f" the {100 * TARGET_COST:.0f}% target"
+          + ("" if flight["same_episode"] else " (note: the rounds did not fly the same number of ticks)"))
+    return {**rates, "flight_logging_cost": flight}
