@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 
 import numpy as np
 import pytest
@@ -91,19 +90,12 @@ def test_pursuit_defends_against_the_scripted_enemy():
     assert (out["outcome"] != Outcome.BREACHED).mean() >= 0.7
 
 
-def test_cost_scales_with_the_batch_not_per_world():
-    """Vectorised: 500 worlds cost far less than 500 times one world."""
+def test_batched_actions_equal_one_world_at_a_time():
+    """Each world's actions depend on that world alone: a batch gives what its worlds give one by one."""
     cfg = ScenarioConfig()
-    small = episode_worlds(cfg, 3, 0, 1).read_only()
-    big = World.concat([episode_worlds(cfg, 3, 0, 50)] * 10).read_only()
+    big = episode_worlds(cfg, 3, 0, 40)
     for fn in (pursuers, evader):
-        fn(small, cfg)
-        t0 = time.perf_counter()
-        for _ in range(5):
-            fn(small, cfg)
-        one = (time.perf_counter() - t0) / 5
-        t0 = time.perf_counter()
-        fn(big, cfg)
-        many = time.perf_counter() - t0
-        assert fn(big, cfg).shape == (500, cfg.n_pursuers_max + 1, 2)
-        assert many < 0.25 * 500 * one
+        batch = fn(big.read_only(), cfg)
+        assert batch.shape == (40, cfg.n_pursuers_max + 1, 2)
+        for b in (0, 7, 39):
+            np.testing.assert_allclose(fn(big.index(b).read_only(), cfg)[0], batch[b], rtol=0, atol=1e-12)
