@@ -4,6 +4,7 @@ or on a SITL it starts itself (`--sitl N`)."""
 from __future__ import annotations
 
 import argparse
+import sys
 import threading
 from dataclasses import dataclass
 
@@ -161,4 +162,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"outcome: {outcome.name} after {steps * cfg.dt_s:.1f} s simulated")
     if log is not None:
         print(f"log:     {log.path}")
+    if report.control.ended == "every vehicle lost":
+        print("swarm fly: error: every vehicle was lost; they were sent a hold where still reachable", file=sys.stderr)
+        return 1
     return 0

@@ -141,8 +141,6 @@ def test_killed_sitl_is_reported_and_nothing_is_commanded_after_it(sitl_killed):
     assert not late, f"{len(late)} frames sent to the vehicles after the SITL died"
 
 
-@pytest.mark.xfail(strict=True, reason="swarm fly (swarm/commands/fly.py) returns 0 whatever report.control.ended "
-                                       "says; it should exit non-zero when every vehicle was lost")
 def test_killed_sitl_makes_the_bridge_exit_nonzero(sitl_killed):
     rc, text, _, _ = sitl_killed
     assert rc != 0, f"the bridge exited {rc} after its vehicles vanished"
