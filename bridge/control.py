@@ -28,7 +28,6 @@ from bridge.swarm_link import SwarmLink
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M
 from sim import frames
 from sim.config import ScenarioConfig
-from sim.observe import observe
 
 
 @dataclass(frozen=True)
@@ -246,7 +245,7 @@ class ControlLoop:
                                       else setpoints.MASK_ACCEL_YAW_RATE)
             self.log.log_setpoint(sysid, "SET_POSITION_TARGET_LOCAL_NED", body, time_s=t_ms / 1000)
         self.log.log_world(world, self.cfg, sim_time_s=float(world.step[0]) * self.cfg.dt_s,
-                           obs=observe(world, self.cfg), actions=actions)
+                           obs=self.log.OBSERVE, actions=actions)
 
 
 def frames_pos(sample) -> tuple[float, float]:

@@ -20,6 +20,7 @@ from foxglove_schemas_protobuf.Pose_pb2 import Pose
 from foxglove_schemas_protobuf.PosesInFrame_pb2 import PosesInFrame
 from foxglove_schemas_protobuf.Quaternion_pb2 import Quaternion
 from foxglove_schemas_protobuf.SceneEntity_pb2 import SceneEntity
+from foxglove_schemas_protobuf.SceneEntityDeletion_pb2 import SceneEntityDeletion
 from foxglove_schemas_protobuf.SceneUpdate_pb2 import SceneUpdate
 from foxglove_schemas_protobuf.Vector3_pb2 import Vector3
 from google.protobuf.timestamp_pb2 import Timestamp
@@ -41,6 +42,9 @@ def _color(rgba) -> Color:
     return Color(r=r, g=g, b=b, a=a)
 
 
+_COLORS = {rgba: _color(rgba) for rgba in (style.EVADER_RGBA, style.PURSUER_RGBA, style.LOST_RGBA)}
+
+
 def _yaw_quat(heading_rad: float) -> Quaternion:
     half = 0.5 * heading_rad
     return Quaternion(x=0.0, y=0.0, z=math.sin(half), w=math.cos(half))
@@ -56,26 +60,34 @@ def _disc(x: float, y: float, radius_m: float, rgba) -> CylinderPrimitive:
                              color=_color(rgba))
 
 
-def scene_update(frame: WorldFrame, time_ns: int, width_m: float, height_m: float) -> SceneUpdate:
-    """Battlefield outline, PA, NFZs and each agent (arrow along its heading), all in the `enu` frame."""
+def scene_update(frame: WorldFrame, time_ns: int, width_m: float, height_m: float, static: bool = True,
+                 deleted: list[int] = ()) -> SceneUpdate:
+    """Each agent present (arrow along its heading, entity `uav_<i>`), in the `enu` frame; with `static`, also the
+    entity `battlefield` (outline, PA and NFZ discs). `deleted`: agents whose entity is removed (no longer present).
+    Entities persist until replaced (lifetime 0), so the static entity need only be sent when it changes."""
     stamp = _stamp(time_ns)
-    field = LinePrimitive(type=LinePrimitive.LINE_LOOP, pose=_pose(0, 0), thickness=1.0, color=_color(style.BATTLEFIELD_RGBA),
-                          points=[Point3(x=x, y=y, z=0) for x, y in
-                                  ((0, 0), (width_m, 0), (width_m, height_m), (0, height_m))])
-    zones = [_disc(*frame.pa_center_m.tolist(), frame.pa_radius_m, style.PA_RGBA)]
-    zones += [_disc(c[0], c[1], r, style.NFZ_RGBA)
-              for c, r, p in zip(frame.nfz_center_m.tolist(), frame.nfz_radius_m.tolist(), frame.nfz_present.tolist()) if p]
-    entities = [SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME_ID, id="battlefield", lines=[field], cylinders=zones)]
-    pos, heading = frame.pos_m.tolist(), frame.heading_rad.tolist()
+    entities = []
+    if static:
+        field = LinePrimitive(type=LinePrimitive.LINE_LOOP, pose=_pose(0, 0), thickness=1.0,
+                              color=_color(style.BATTLEFIELD_RGBA),
+                              points=[Point3(x=x, y=y, z=0) for x, y in
+                                      ((0, 0), (width_m, 0), (width_m, height_m), (0, height_m))])
+        zones = [_disc(*frame.pa_center_m.tolist(), frame.pa_radius_m, style.PA_RGBA)]
+        zones += [_disc(c[0], c[1], r, style.NFZ_RGBA) for c, r, p in
+                  zip(frame.nfz_center_m.tolist(), frame.nfz_radius_m.tolist(), frame.nfz_present.tolist()) if p]
+        entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME_ID, id="battlefield", lines=[field],
+                                    cylinders=zones))
+    pos, heading, alive = frame.pos_m.tolist(), frame.heading_rad.tolist(), frame.alive.tolist()
+    evader = frame.evader
     for a in np.flatnonzero(frame.present).tolist():
-        rgba = style.EVADER_RGBA if a == frame.evader else style.PURSUER_RGBA
-        if not frame.alive[a]:
-            rgba = style.LOST_RGBA
+        rgba = style.LOST_RGBA if not alive[a] else style.EVADER_RGBA if a == evader else style.PURSUER_RGBA
         arrow = ArrowPrimitive(pose=_pose(pos[a][0], pos[a][1], heading[a]), shaft_length=style.HEADING_LENGTH_M * 0.6,
                                shaft_diameter=2.0, head_length=style.HEADING_LENGTH_M * 0.4, head_diameter=5.0,
-                               color=_color(rgba))
+                               color=_COLORS[rgba])
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME_ID, id=f"uav_{a}", arrows=[arrow]))
-    return SceneUpdate(entities=entities)
+    deletions = [SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletion.MATCHING_ID, id=f"uav_{a}")
+                 for a in deleted]
+    return SceneUpdate(deletions=deletions, entities=entities)
 
 
 def poses_in_frame(frame: WorldFrame, time_ns: int) -> PosesInFrame:

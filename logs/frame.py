@@ -71,6 +71,26 @@ class WorldFrame:
             outcome=int(world.outcome[i]),
         )
 
+    def to_world(self) -> World:
+        """A one-world batch holding exactly this frame (the dtypes of `sim.world.World`)."""
+        return World(pos_m=self.pos_m[None].copy(), speed_m_s=self.speed_m_s[None].copy(),
+                     heading_rad=self.heading_rad[None].copy(), alive=self.alive[None].copy(),
+                     present=self.present[None].copy(), slot=self.slot[None].copy(),
+                     n_slots=np.array([self.n_slots], np.int64), pa_center_m=self.pa_center_m[None].copy(),
+                     pa_radius_m=np.array([self.pa_radius_m], np.float64),
+                     nfz_center_m=self.nfz_center_m[None].copy(), nfz_radius_m=self.nfz_radius_m[None].copy(),
+                     nfz_present=self.nfz_present[None].copy(), step=np.array([self.step], np.int64),
+                     outcome=np.array([self.outcome], np.int8))
+
+    def __reduce__(self):
+        """Pickled compactly (the log's writer process receives one per step): the arrays as one bytes blob."""
+        blob = b"".join((self.pos_m.tobytes(), self.speed_m_s.tobytes(), self.heading_rad.tobytes(),
+                         self.slot.tobytes(), self.nfz_center_m.tobytes(), self.nfz_radius_m.tobytes(),
+                         self.pa_center_m.tobytes(), self.alive.tobytes(), self.present.tobytes(),
+                         self.nfz_present.tobytes()))
+        return _unpack_frame, (self.sim_time_s, self.step, self.world_index, self.n_slots, self.pa_radius_m,
+                               self.outcome, self.pos_m.shape[0], self.nfz_radius_m.shape[0], blob)
+
     def to_json(self) -> dict:
         """The `swarm.WorldState` body (see docs/LOG_SCHEMA.md)."""
         return {
@@ -99,6 +119,21 @@ class WorldFrame:
             nfz_present=np.asarray(body["nfz_present"], bool),
             outcome=OUTCOME_BY_NAME.get(body["outcome"], -1),
         )
+
+
+def _unpack_frame(sim_time_s, step, world_index, n_slots, pa_radius_m, outcome, A, K, blob) -> WorldFrame:
+    """The inverse of `WorldFrame.__reduce__`. Layout: pos 2A, speed A, heading A (float64), slot A (int64),
+    nfz centre 2K, nfz radius K, pa centre 2 (float64), then alive A, present A, nfz_present K (bool)."""
+    head = np.frombuffer(blob, np.float64, 4 * A)
+    slot = np.frombuffer(blob, np.int64, A, offset=8 * 4 * A)
+    tail = np.frombuffer(blob, np.float64, 3 * K + 2, offset=8 * 5 * A)
+    flags = np.frombuffer(blob, bool, 2 * A + K, offset=8 * (5 * A + 3 * K + 2))
+    return WorldFrame(sim_time_s=sim_time_s, step=step, world_index=world_index,
+                      pos_m=head[:2 * A].reshape(A, 2).copy(), speed_m_s=head[2 * A:3 * A].copy(),
+                      heading_rad=head[3 * A:].copy(), alive=flags[:A].copy(), present=flags[A:2 * A].copy(),
+                      slot=slot.copy(), n_slots=n_slots, pa_center_m=tail[3 * K:].copy(), pa_radius_m=pa_radius_m,
+                      nfz_center_m=tail[:2 * K].reshape(K, 2).copy(), nfz_radius_m=tail[2 * K:3 * K].copy(),
+                      nfz_present=flags[2 * A:].copy(), outcome=outcome)
 
 
 @dataclass(frozen=True)

@@ -10,17 +10,15 @@
         log.log_link_event(2, "lost", "no HEARTBEAT for 1.5 s", time_s=t)
         log.log_metrics({"generation": 3, "fitness": [...], "elite": 1, "success_rate": 0.4, "losses": {...}})
 
-Every call returns at once: messages go to a bounded queue and one writer thread serialises and writes them
-(see `logs.writer`). A full queue drops and counts messages; `stats()` reports the counts and they are written
+Every call returns at once: it enqueues plain data (a world step as copied numpy rows) on a bounded queue, and a
+writer process serialises, compresses and writes it (see `logs.writer`). A full queue drops and counts messages; `stats()` reports the counts and they are written
 to the run-end metadata. Batched worlds: `log_world` logs row `index` (the run's `world_index`, default 0).
 """
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from mcap_protobuf.schema import build_file_descriptor_set
@@ -33,27 +31,23 @@ from sim.config import ScenarioConfig
 from sim.world import World
 
 
-_ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
+OBSERVE = "observe"
+"""Pass as `log_world(obs=OBSERVE)`: the writer process computes `sim.observe.observe` of the logged frame (the
+same float32 values the caller would get from the same world), so the control loop does not pay for it."""
 
 
-def _json(body: Any) -> bytes:
-    return _ENCODE(body).encode()
-
-
-def _proto(msg: Any) -> bytes:
-    return msg.SerializeToString()
-
-
-def _rows(values: np.ndarray | None, index: int, batched_ndim: int) -> list | None:
-    """Row `index` of a batched array (or the array itself if it is already one world's), as lists."""
+def _row(values: np.ndarray | None, index: int, batched_ndim: int) -> np.ndarray | None:
+    """Row `index` of a batched array (or the array itself if it is already one world's), copied."""
     if values is None:
         return None
     values = np.asarray(values)
-    return (values[index] if values.ndim == batched_ndim else values).tolist()
+    return (values[index] if values.ndim == batched_ndim else values).copy()
 
 
 class RunLog:
     """One run's log. Use `RunLog.open(...)`; close it (or use `with`) to write the summary and footer."""
+
+    OBSERVE = OBSERVE
 
     def __init__(self, writer: McapRunWriter, cfg: ScenarioConfig | None, world_index: int, rerun_sink=None):
         self._w = writer
@@ -66,13 +60,16 @@ class RunLog:
         self._channels: dict[str, int] = {}
         self._proto_schema: dict[str, int] = {}
         self._t0_wall_s = time.time()
+        self._sent_cfg: ScenarioConfig | None = None
+        self._mavlink: dict[tuple, int] = {}     # (sysid, direction) -> channel id
 
     @classmethod
     def open(cls, path: str | Path, metadata: dict[str, str], *, cfg: ScenarioConfig | None = None,
              world_index: int = 0, queue_max: int = 200_000, flush_interval_s: float = 1.0,
-             rerun_sink=None) -> "RunLog":
-        """Create the file, write the `swarm.run` metadata record and register the fixed channels."""
-        writer = McapRunWriter(path, queue_max=queue_max, flush_interval_s=flush_interval_s)
+             rerun_sink=None, process: bool = True) -> "RunLog":
+        """Create the file, write the `swarm.run` metadata record and register the fixed channels.
+        process=False: serialise in a thread of this process instead of a writer process."""
+        writer = McapRunWriter(path, queue_max=queue_max, flush_interval_s=flush_interval_s, process=process)
         writer.add_metadata(S.METADATA_RUN, metadata)
         log = cls(writer, cfg, world_index, rerun_sink)
         for topic, name in ((S.T_WORLD_STATE, "swarm.WorldState"), (S.T_WORLD_EVENTS, "swarm.WorldEvent"),
@@ -126,7 +123,8 @@ class RunLog:
         """Log one step of world row `index` (default: the run's world_index); returns the events it saw.
 
         obs [B, A, F] or [A, F]; actions [B, A, 2] or [A, 2] (accel m/s^2, heading rate rad/s); rewards [B, A] or [A].
-        sim_time_s is the run's sim clock (monotonic across episodes); it defaults to (calls so far) * cfg.dt_s."""
+        sim_time_s is the run's sim clock (monotonic across episodes); it defaults to (calls so far) * cfg.dt_s.
+        obs=OBSERVE: the observations of this frame, computed by the writer (see `OBSERVE`)."""
         cfg = cfg or self._cfg
         if cfg is None:
             raise ValueError("log_world needs a ScenarioConfig (pass cfg here or to RunLog.open)")
@@ -139,36 +137,17 @@ class RunLog:
         frame = WorldFrame.from_world(world, i, sim_time_s)
         events = events_between(self._prev_frame, frame)
         self._prev_frame = frame
-        self._w.write_expanded(self._channels[S.T_WORLD_STATE], self._expand_world, (frame, t_ns, events, cfg))
-        stamp = {"sim_time_s": frame.sim_time_s, "step": frame.step, "world_index": i}
-        if obs is not None:
-            self._w.write_encoded(self._channels[S.T_OBSERVATIONS], t_ns, _json, {**stamp, "obs": _rows(obs, i, 3)})
-        if actions is not None:
-            a = np.asarray(actions)
-            a = a[i] if a.ndim == 3 else a
-            self._w.write_encoded(self._channels[S.T_ACTIONS], t_ns, _json,
-                                  {**stamp, "accel_m_s2": a[:, 0].tolist(), "heading_rate_rad_s": a[:, 1].tolist()})
-        if rewards is not None:
-            self._w.write_encoded(self._channels[S.T_REWARDS], t_ns, _json, {**stamp, "reward": _rows(rewards, i, 2)})
+        if cfg is not self._sent_cfg:
+            self._w.add_config(cfg)
+            self._sent_cfg = cfg
+        o = OBSERVE if isinstance(obs, str) and obs == OBSERVE else _row(obs, i, 3)
+        a, r = _row(actions, i, 3), _row(rewards, i, 2)
+        self._w.write_world(self._channels[S.T_WORLD_STATE],
+                            ("world", frame, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
         if self._rerun is not None:
             self._rerun.log_frame(frame, cfg, wall_time_s=t_ns * 1e-9, events=events,
-                                  rewards=None if rewards is None else _rows(rewards, i, 2))
+                                  rewards=None if r is None else r.tolist())
         return events
-
-    def _expand_world(self, item: tuple) -> list[tuple]:
-        frame, t_ns, events, cfg = item
-        ch = self._channels
-        out = [(ch[S.T_WORLD_STATE], t_ns, t_ns, frame.step, _json(frame.to_json())),
-               (ch[S.T_SCENE], t_ns, t_ns, frame.step, _proto(fox.scene_update(frame, t_ns, cfg.width_m, cfg.height_m))),
-               (ch[S.T_POSES], t_ns, t_ns, frame.step, _proto(fox.poses_in_frame(frame, t_ns))),
-               (ch[S.T_TRANSFORMS], t_ns, t_ns, frame.step, _proto(fox.frame_transforms(frame, t_ns)))]
-        for ev in events:
-            body = {"sim_time_s": ev.sim_time_s, "step": frame.step, "world_index": frame.world_index,
-                    "kind": ev.kind, "agent": ev.agent, "where_m": list(ev.where_m), "text": ev.text()}
-            out.append((ch[S.T_WORLD_EVENTS], t_ns, t_ns, frame.step, _json(body)))
-            level = "warning" if ev.kind in ("lost", "breached") else "info"
-            out.append((ch[S.T_LOG], t_ns, t_ns, 0, _proto(fox.log_line(ev.text(), t_ns, level, "world"))))
-        return out
 
     def log_metadata(self, name: str, record: dict[str, str]) -> None:
         """An extra MCAP metadata record (flat strings), e.g. `swarm.bridge`; never dropped."""
@@ -178,23 +157,27 @@ class RunLog:
     def log_mavlink(self, raw: bytes, direction: str, sysid: int, t_ns: int | None = None,
                     dialect: str = "ardupilotmega") -> bool:
         """One raw MAVLink frame exactly as on the wire; t_ns is its receive (or send) time, default now."""
-        ch = self._channels.get(f"/mavlink/{sysid}/{direction}") or self._mavlink_channel(sysid, direction, dialect)
+        ch = self._mavlink.get((sysid, direction))
+        if ch is None:
+            ch = self._mavlink[(sysid, direction)] = self._mavlink_channel(sysid, direction, dialect)
+        if type(raw) is not bytes:
+            raw = bytes(raw)
         seq = raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0)
-        return self._w.write(ch, time.time_ns() if t_ns is None else t_ns, bytes(raw), None, seq)
+        return self._w.write(ch, time.time_ns() if t_ns is None else t_ns, raw, None, seq)
 
     def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
         """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""
         topic = S.telemetry_topic(sysid)
         ch = self._channels.get(topic) or self._json_channel(topic, "swarm.Telemetry", {"sysid": str(int(sysid))})
         body = {"sysid": int(sysid), "time_s": float(time_s), "msg_type": msg_type, "fields": fields}
-        return self._w.write_encoded(ch, time.time_ns() if t_ns is None else t_ns, _json, body)
+        return self._w.write_encoded(ch, time.time_ns() if t_ns is None else t_ns, "json", body)
 
     def log_setpoint(self, sysid: int, kind: str, fields: dict[str, float], time_s: float,
                      t_ns: int | None = None) -> bool:
         body = {"sysid": int(sysid), "time_s": float(time_s), "kind": kind,
                 "fields": {k: float(v) for k, v in fields.items()}}
         return self._w.write_encoded(self._channels[S.T_SETPOINTS], time.time_ns() if t_ns is None else t_ns,
-                                     _json, body)
+                                     "json", body)
 
     def log_link_event(self, sysid: int, kind: str, detail: str = "", time_s: float = 0.0,
                        t_ns: int | None = None) -> bool:
@@ -203,13 +186,15 @@ class RunLog:
             raise ValueError(f"link event kind {kind!r}: expected one of {', '.join(S.LINK_EVENT_KINDS)}")
         t_ns = time.time_ns() if t_ns is None else t_ns
         body = {"sysid": int(sysid), "time_s": float(time_s), "kind": kind, "detail": detail}
-        self._w.write_encoded(self._channels[S.T_LINK_EVENTS], t_ns, _json, body)
+        self._w.write_encoded(self._channels[S.T_LINK_EVENTS], t_ns, "json", body)
         level = "warning" if kind in ("lost", "failsafe") else "info"
         return self.log_text(f"vehicle {sysid}: {kind} {detail}".strip(), level, name="link", t_ns=t_ns)
 
     def log_text(self, text: str, level: str = "info", name: str = "swarm", t_ns: int | None = None) -> bool:
         t_ns = time.time_ns() if t_ns is None else t_ns
-        return self._w.write_encoded(self._channels[S.T_LOG], t_ns, _proto, fox.log_line(text, t_ns, level, name))
+        if level not in fox.LOG_LEVEL:
+            raise ValueError(f"log level {level!r}: expected one of {', '.join(fox.LOG_LEVEL)}")
+        return self._w.write_encoded(self._channels[S.T_LOG], t_ns, "log", (str(text), t_ns, level, str(name)))
 
     # -- training and evaluation ----------------------------------------------------------------------
     def log_metrics(self, metrics: dict) -> bool:
@@ -226,12 +211,12 @@ class RunLog:
                             **{k: float(v) for k, v in metrics.items() if k not in known}}}
         if self._rerun is not None:
             self._rerun.log_metrics(body)
-        return self._w.write_encoded(self._channels[S.T_TRAIN_METRICS], time.time_ns(), _json, body)
+        return self._w.write_encoded(self._channels[S.T_TRAIN_METRICS], time.time_ns(), "json", body)
 
     def log_eval(self, name: str, rows: list[dict]) -> bool:
         """An evaluation table: one dict per row (e.g. one per scenario or per policy)."""
         columns = list(dict.fromkeys(k for row in rows for k in row))
-        return self._w.write_encoded(self._channels[S.T_EVAL], time.time_ns(), _json,
+        return self._w.write_encoded(self._channels[S.T_EVAL], time.time_ns(), "json",
                                      {"name": name, "columns": columns, "rows": rows})
 
     # -- lifecycle ------------------------------------------------------------------------------------------

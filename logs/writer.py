@@ -1,49 +1,64 @@
-"""A non-blocking MCAP writer: callers enqueue, one writer thread serialises, compresses (zstd) and writes.
+"""A non-blocking MCAP writer: callers enqueue plain data; a writer process serialises, compresses and writes.
 
-The queue is bounded: when it is full a message is dropped and counted (per topic), never waited for, so a slow
-disk shows up in `stats()` and in the run-end metadata rather than as a late control step. Every
-`flush_interval_s` the writer thread closes the open chunk and flushes the file, so a process killed with
-SIGKILL leaves a file whose complete chunks can be read (see `logs.reader`).
+The caller's side is cheap and never waits: each call appends one tuple of plain data (ready bytes, a JSON body,
+a log line's fields, or a world step's copied rows) to a bounded in-process queue. A feeder thread pickles what
+has queued (a few milliseconds' worth at a time) and writes it to a pipe; a separate writer process
+(`python -m logs.writer_proc`) turns it into JSON, Foxglove protobuf and MCAP records, compresses the chunks
+(zstd) and writes the file. So the serialisation and compression run on another interpreter, not under the
+control loop's GIL.
 
-Messages are either bytes, or `(encode, payload)`: `encode(payload) -> bytes` runs on the writer thread, or
-an expansion `expand(payload) -> [(channel_id, log_time_ns, publish_time_ns, sequence, bytes), ...]` that
-turns one enqueued item into several messages (one world frame -> scene, poses, transforms, state).
+The queue is bounded: when it is full a message is dropped and counted (per topic), never waited for. A slow
+disk or a writer process that cannot keep up fills the pipe, the feeder thread waits on the pipe (without the
+GIL), the queue fills, and messages are dropped and counted: that shows up in `stats()` and in the run-end
+metadata, never as a late control step. Every `flush_interval_s` the writer process closes the open chunk and
+flushes the file, so a run killed with SIGKILL leaves a file whose complete chunks can be read (see
+`logs.reader`); when the producer dies the writer process sees the pipe close, flushes what it received and
+exits without a footer or run-end record (the run was cut short).
+
+`process=False` runs the same sink in a thread of this process instead (no second interpreter; serialisation
+then shares the caller's GIL).
+
+Messages are `write(ready bytes)`, `write_encoded(codec, payload)` with a codec of `logs.encode.CODECS`
+(`json`: a JSON-able body; `log`: (text, time_ns, level, name)), or `write_world(item)`: one world step that
+the sink expands into its messages (`logs.encode.WorldExpander`).
 """
 
 from __future__ import annotations
 
 import collections
 import json
+import os
+import pickle
+import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
-from typing import Callable
-
-from mcap.writer import CompressionType, Writer
 
 from logs.errors import LogError
-from logs.schemas import METADATA_END, PROFILE
 
-_LIBRARY = "swarm-logs"
-_STOP = object()
+_STOP = ("stop",)
+_HEADER = struct.Struct("<I")
+_FEED_INTERVAL_S = 0.005
+_PIPE_BYTES = 1 << 20
 
 
 class McapRunWriter:
-    """One MCAP file written by one background thread. Thread-safe for one producer thread."""
+    """One MCAP file written by a writer process (or thread). Thread-safe for one producer thread."""
 
     def __init__(self, path: str | Path, *, queue_max: int = 200_000, chunk_size: int = 512 * 1024,
-                 flush_interval_s: float = 1.0, compression: CompressionType = CompressionType.ZSTD):
+                 flush_interval_s: float = 1.0, compression: str = "zstd", process: bool = True):
         self.path = Path(path)
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "wb")
+            file = open(self.path, "wb")
         except OSError as err:
             raise LogError(f"{self.path}: cannot open for writing ({err.strerror})") from None
-        self._mcap = Writer(self._file, chunk_size=chunk_size, compression=compression)
-        self._mcap.start(profile=PROFILE, library=_LIBRARY)
+        self._config = {"chunk_size": int(chunk_size), "flush_interval_s": float(flush_interval_s),
+                        "compression": str(compression)}
         self._queue: collections.deque = collections.deque()
         self._queue_max = int(queue_max)
-        self._flush_interval_s = float(flush_interval_s)
         self._n_schemas = 0
         self._topics: list[str] = []            # index: channel_id - 1
         self.enqueued = 0
@@ -51,10 +66,42 @@ class McapRunWriter:
         self.dropped = 0
         self.dropped_by_topic: collections.Counter = collections.Counter()
         self.queue_high_water = 0
-        self._error: BaseException | None = None
+        self._error: BaseException | str | None = None
         self._closed = False
-        self._thread = threading.Thread(target=self._run, name=f"mcap-writer:{self.path.name}", daemon=True)
+        self._proc: subprocess.Popen | None = None
+        if process:
+            self._start_process(file)
+            target = self._feed
+        else:
+            from logs.writer_proc import McapSink
+            self._sink = McapSink(file, **self._config)
+            target = self._run_sink
+        self._thread = threading.Thread(target=target, name=f"mcap-writer:{self.path.name}", daemon=True)
         self._thread.start()
+
+    def _start_process(self, file) -> None:
+        data_r, data_w = os.pipe()
+        result_r, result_w = os.pipe()
+        try:
+            import fcntl
+            fcntl.fcntl(data_w, getattr(fcntl, "F_SETPIPE_SZ", 1031), _PIPE_BYTES)
+        except (ImportError, OSError):
+            pass
+        root = str(Path(__file__).resolve().parent.parent)
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
+        args = [sys.executable, "-m", "logs.writer_proc", str(data_r), str(result_w), str(file.fileno()),
+                json.dumps(self._config)]
+        try:
+            # Its own session: a Ctrl-C in the terminal reaches the run (which then closes the log), not the writer.
+            self._proc = subprocess.Popen(args, pass_fds=(data_r, result_w, file.fileno()), env=env,
+                                          start_new_session=True, stdin=subprocess.DEVNULL)
+        except OSError as err:
+            raise LogError(f"{self.path}: cannot start the writer process ({err})") from None
+        finally:
+            os.close(data_r)
+            os.close(result_w)
+            file.close()
+        self._data_fd, self._result_fd = data_w, result_r
 
     # -- registration (never dropped) ------------------------------------------------------------
     def add_schema(self, name: str, encoding: str, data: bytes) -> int:
@@ -67,6 +114,10 @@ class McapRunWriter:
         channel_id = len(self._topics)
         self._queue.append(("channel", channel_id, topic, message_encoding, schema_id, dict(metadata)))
         return channel_id
+
+    def add_config(self, cfg) -> None:
+        """The ScenarioConfig world steps are expanded with from now on (observations computed in the writer)."""
+        self._queue.append(("config", cfg))
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._queue.append(("metadata", name, {k: str(v) for k, v in data.items()}))
@@ -85,31 +136,39 @@ class McapRunWriter:
 
     def write(self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int | None = None,
               sequence: int = 0) -> bool:
-        """Enqueue one message of ready bytes; False if it was dropped."""
-        if not self._admit(channel_id):
-            return False
-        self._queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
-                            sequence, data, None))
+        """Enqueue one message of ready bytes; False if it was dropped. (The hot path: _admit inlined.)"""
+        queue = self._queue
+        n = len(queue)
+        if n >= self._queue_max or self._error is not None or self._closed:
+            return self._admit(channel_id)
+        if n > self.queue_high_water:
+            self.queue_high_water = n
+        self.enqueued += 1
+        queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
+                      sequence, data, None))
         return True
 
-    def write_encoded(self, channel_id: int, log_time_ns: int, encode: Callable[[object], bytes], payload: object,
+    def write_encoded(self, channel_id: int, log_time_ns: int, codec: str, payload: object,
                       publish_time_ns: int | None = None, sequence: int = 0) -> bool:
-        """Enqueue `payload`, serialised by `encode` on the writer thread. The payload must not change later."""
+        """Enqueue `payload` (plain data), serialised by `logs.encode.CODECS[codec]` in the writer. The payload
+        must not change later."""
         if not self._admit(channel_id):
             return False
         self._queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
-                            sequence, payload, encode))
+                            sequence, payload, codec))
         return True
 
-    def write_expanded(self, channel_id: int, expand: Callable[[object], list], payload: object) -> bool:
-        """Enqueue one item that the writer thread expands into several messages (counted against channel_id)."""
+    def write_world(self, channel_id: int, item: tuple) -> bool:
+        """Enqueue one world step (`("world", frame, t_ns, events, (width_m, height_m), obs, actions, rewards)`),
+        expanded into its messages in the writer (counted as one message against channel_id)."""
         if not self._admit(channel_id):
             return False
-        self._queue.append(("expand", expand, payload))
+        self._queue.append(item)
         return True
 
     # -- lifecycle -------------------------------------------------------------------------------------
     def stats(self) -> dict:
+        """Counters; `written` (messages in the file) is known once the writer has finished, at close."""
         return {"enqueued": self.enqueued, "written": self.written, "dropped": self.dropped,
                 "dropped_by_topic": dict(self.dropped_by_topic), "queue_high_water": self.queue_high_water,
                 "queue_max": self._queue_max}
@@ -120,70 +179,77 @@ class McapRunWriter:
             return self.stats()
         self._closed = True
         if end_metadata is not None:
-            self._queue.append(("end_metadata", end_metadata))
+            self._queue.append(("end_metadata", {**{k: str(v) for k, v in end_metadata.items()},
+                                                 "dropped": str(self.dropped),
+                                                 "dropped_by_topic": json.dumps(dict(self.dropped_by_topic),
+                                                                                sort_keys=True)}))
         self._queue.append(_STOP)
         self._thread.join()
-        try:
-            if self._error is None:
-                self._mcap.finish()
-            self._file.close()
-        except OSError as err:
-            self._error = self._error or err
+        if self._proc is not None:
+            self._finish_process()
+        elif self._error is None:
+            try:
+                self.written = self._sink.finish()
+            except Exception as err:  # noqa: BLE001
+                self._error = err
         if self._error is not None:
             raise LogError(f"{self.path}: writing failed ({self._error})")
         return self.stats()
 
-    # -- writer thread ---------------------------------------------------------------------------------
-    def _run(self) -> None:
-        queue, mcap = self._queue, self._mcap
-        last_flush = time.monotonic()
-        dirty = False
+    def _finish_process(self) -> None:
+        os.close(self._data_fd)          # EOF for the writer if the STOP never got through
+        with os.fdopen(self._result_fd, "rb") as f:
+            result = f.read()
+        rc = self._proc.wait()
+        try:
+            report = json.loads(result.decode() or "{}")
+        except ValueError:
+            report = {}
+        self.written = int(report.get("written", self.written))
+        if report.get("error") and self._error is None:
+            self._error = report["error"]
+        if rc != 0 and self._error is None:
+            self._error = f"writer process exited with status {rc}"
+
+    # -- producer-side threads -------------------------------------------------------------------------
+    def _feed(self) -> None:
+        """Move what has queued to the writer process, a batch at a time (pickled, length-prefixed)."""
+        queue, fd = self._queue, self._data_fd
+        pop = queue.popleft
         while True:
             if not queue:
-                if dirty and time.monotonic() - last_flush >= self._flush_interval_s:
-                    self._guard(mcap.flush)
-                    last_flush, dirty = time.monotonic(), False
+                time.sleep(_FEED_INTERVAL_S)
+                continue
+            batch = [pop() for _ in range(len(queue))]
+            stop = batch[-1] is _STOP
+            data = pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+            try:
+                view = memoryview(_HEADER.pack(len(data)) + data)
+                while view:
+                    view = view[os.write(fd, view):]
+            except OSError as err:               # the writer process is gone
+                if self._error is None:
+                    self._error = f"writer process: {err}"
+                return
+            if stop:
+                return
+            time.sleep(_FEED_INTERVAL_S)
+
+    def _run_sink(self) -> None:
+        """process=False: the sink in this thread."""
+        queue, sink = self._queue, self._sink
+        pop = queue.popleft
+        while True:
+            if not queue:
+                sink.idle()
                 time.sleep(0.002)
                 continue
-            for _ in range(min(len(queue), 4096)):
-                item = queue.popleft()
-                if item is _STOP:
-                    return
+            batch = [pop() for _ in range(min(len(queue), 4096))]
+            stop = batch[-1] is _STOP
+            try:
+                sink.handle_batch(batch[:-1] if stop else batch)
+            except Exception as err:  # noqa: BLE001 - raised from close(); the thread must not die
                 if self._error is None:
-                    self._guard(self._handle, item)
-            dirty = True
-            if time.monotonic() - last_flush >= self._flush_interval_s:
-                self._guard(mcap.flush)
-                last_flush, dirty = time.monotonic(), False
-
-    def _guard(self, fn, *args) -> None:
-        try:
-            fn(*args)
-        except Exception as err:  # noqa: BLE001 - recorded and raised from close(); the thread must not die
-            if self._error is None:
-                self._error = err
-
-    def _handle(self, item: tuple) -> None:
-        kind = item[0]
-        mcap = self._mcap
-        if type(kind) is int:
-            channel_id, log_ns, pub_ns, seq, payload, encode = item
-            mcap.add_message(channel_id, log_ns, payload if encode is None else encode(payload), pub_ns, seq)
-            self.written += 1
-        elif kind == "expand":
-            for channel_id, log_ns, pub_ns, seq, data in item[1](item[2]):
-                mcap.add_message(channel_id, log_ns, data, pub_ns, seq)
-                self.written += 1
-        elif kind == "schema":
-            got = mcap.register_schema(item[2], item[3], item[4])
-            assert got == item[1], f"schema id {got} != {item[1]}"
-        elif kind == "channel":
-            got = mcap.register_channel(item[2], item[3], item[4], item[5])
-            assert got == item[1], f"channel id {got} != {item[1]}"
-        elif kind == "metadata":
-            mcap.add_metadata(item[1], item[2])
-        elif kind == "end_metadata":
-            stats = self.stats()
-            mcap.add_metadata(METADATA_END, {**{k: str(v) for k, v in item[1].items()},
-                                                "written": str(self.written), "dropped": str(stats["dropped"]),
-                                                "dropped_by_topic": json.dumps(stats["dropped_by_topic"], sort_keys=True)})
+                    self._error = err
+            if stop:
+                return

@@ -1,0 +1,88 @@
+"""Serialisation of a run log's messages, run where the file is written (the writer process), not in the caller.
+
+The caller enqueues plain data: ready bytes, a JSON body, a log line's fields, or one world step as a
+`WorldFrame` with its events and the step's observation/action/reward rows (numpy, copied once). `McapSink`
+turns them into MCAP records: JSON (compact), Foxglove protobuf, and the world step's several messages.
+
+The `/world/scene` channel carries the static geometry (entity `battlefield`: the outline, the PA and the NFZs)
+only when it changes (the first step, a new episode, a moved or removed zone); every step carries the agents'
+entities (`uav_<i>`), and an agent that is no longer present is deleted. Foxglove SceneUpdate entities persist
+until replaced or deleted (lifetime 0), so the picture at any step is the same as when every step carried all.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from logs import foxglove_msgs as fox
+from logs import schemas as S
+from logs.frame import WorldFrame
+
+_ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
+
+
+def encode_json(body) -> bytes:
+    return _ENCODE(body).encode()
+
+
+def encode_log(payload: tuple) -> bytes:
+    """payload: (text, time_ns, level, name) -> foxglove.Log bytes."""
+    text, t_ns, level, name = payload
+    return fox.log_line(text, t_ns, level, name).SerializeToString()
+
+
+CODECS = {"json": encode_json, "log": encode_log}
+
+
+def _static_key(frame: WorldFrame) -> tuple:
+    live = frame.nfz_present
+    return (frame.pa_center_m.tobytes(), frame.pa_radius_m, frame.nfz_center_m[live].tobytes(),
+            frame.nfz_radius_m[live].tobytes())
+
+
+class WorldExpander:
+    """One world step -> its messages (state, scene, poses, transforms, events, log lines, obs, actions, rewards).
+
+    Keeps what the scene last carried, so the static entity is written only when it changes."""
+
+    def __init__(self, channel_of):
+        self._ch = channel_of            # topic -> channel id
+        self._static: tuple | None = None
+        self._present: np.ndarray | None = None
+        self.cfg = None                  # the run's ScenarioConfig (a `config` item), for obs computed here
+
+    def expand(self, item: tuple) -> list[tuple]:
+        _, frame, t_ns, events, size_m, obs, actions, rewards = item
+        ch = self._ch
+        step = frame.step
+        out = [(ch(S.T_WORLD_STATE), t_ns, t_ns, step, encode_json(frame.to_json()))]
+        key = _static_key(frame)
+        static = key != self._static or any(ev.kind == "episode_start" for ev in events)
+        self._static = key
+        gone = [] if self._present is None else np.flatnonzero(self._present & ~frame.present).tolist()
+        self._present = frame.present
+        scene = fox.scene_update(frame, t_ns, size_m[0], size_m[1], static=static, deleted=gone)
+        out.append((ch(S.T_SCENE), t_ns, t_ns, step, scene.SerializeToString()))
+        out.append((ch(S.T_POSES), t_ns, t_ns, step, fox.poses_in_frame(frame, t_ns).SerializeToString()))
+        out.append((ch(S.T_TRANSFORMS), t_ns, t_ns, step, fox.frame_transforms(frame, t_ns).SerializeToString()))
+        for ev in events:
+            text = ev.text()
+            body = {"sim_time_s": ev.sim_time_s, "step": step, "world_index": frame.world_index,
+                    "kind": ev.kind, "agent": ev.agent, "where_m": list(ev.where_m), "text": text}
+            out.append((ch(S.T_WORLD_EVENTS), t_ns, t_ns, step, encode_json(body)))
+            level = "warning" if ev.kind in ("lost", "breached") else "info"
+            out.append((ch(S.T_LOG), t_ns, t_ns, 0, encode_log((text, t_ns, level, "world"))))
+        stamp = {"sim_time_s": frame.sim_time_s, "step": step, "world_index": frame.world_index}
+        if isinstance(obs, str):         # logs.runlog.OBSERVE: the observations of this very frame
+            from sim.observe import observe
+            obs = observe(frame.to_world(), self.cfg)[0]
+        if obs is not None:
+            out.append((ch(S.T_OBSERVATIONS), t_ns, t_ns, 0, encode_json({**stamp, "obs": obs.tolist()})))
+        if actions is not None:
+            out.append((ch(S.T_ACTIONS), t_ns, t_ns, 0, encode_json(
+                {**stamp, "accel_m_s2": actions[:, 0].tolist(), "heading_rate_rad_s": actions[:, 1].tolist()})))
+        if rewards is not None:
+            out.append((ch(S.T_REWARDS), t_ns, t_ns, 0, encode_json({**stamp, "reward": rewards.tolist()})))
+        return out
