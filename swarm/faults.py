@@ -1,10 +1,13 @@
 """Fault runs of the whole stack (SITL + fault proxy + bridge): success rate against link loss, and a soak.
 
-- `loss_sweep`: for each loss rate, the same episodes (seed S, episodes 0..N-1, `sim.evaluate.episode_worlds`)
-  flown by the bridge through a `sim.sitl.faults.FaultProxy` to a real-time SITL (speedup F, the bridge at one
-  tick per world step). The link is set up clean and turns lossy (plus delay and jitter) when the bridge starts
-  flying, so the figure is the policy's tolerance of a lossy link in flight; a lossy set-up is reported apart.
-  The same episodes flown in-process (no MAVLink) are the reference row.
+- loss runs (`fly_episode`): for each loss rate, the same episodes (seed S, episodes 0..N-1,
+  `sim.evaluate.episode_worlds`) flown by the bridge through a `sim.sitl.faults.FaultProxy` to a SITL. The link
+  is set up clean and turns lossy (plus delay and jitter) when the bridge starts flying, so the figure is the
+  policy's tolerance of a lossy link in flight (a lossy set-up is tested apart). The SITL runs in real time x F
+  and the bridge at one tick per world step with acceleration + yaw-rate setpoints (velocity + yaw setpoints
+  are integrated over the bridge's wall-clock period, right only at F = 1). `realtime=False` uses a lockstep SITL
+  with a short step timeout and the bridge ticking on telemetry instants (the parity set-up: at 0% loss it
+  equals the in-process reference, printed too; under loss the bridge rarely sees a complete instant).
 - `soak`: a real-time SITL with N vehicles in a child process (a grid of circling pursuers, no episode end) and
   the bridge at R Hz for S seconds; memory (RSS of both processes) and the bridge's telemetry-to-setpoint latency
   sampled over time.
@@ -39,6 +42,7 @@ class EpisodeResult:
     wall_s: float
     ended: str
     error: str = ""
+    step_timeouts: int = 0       # lockstep: steps taken without every setpoint
 
 
 @dataclass
@@ -54,17 +58,20 @@ class LossRow:
 
 
 def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: float, speedup: float,
-                delay_s: float, jitter_s: float, n_pursuers: int | None, say=lambda s: None) -> EpisodeResult:
+                delay_s: float, jitter_s: float, n_pursuers: int | None, say=lambda s: None,
+                realtime: bool = False, step_timeout_s: float = 0.05, mode: str = "acceleration") -> EpisodeResult:
     """Episode k of seed `seed` flown through a FaultProxy that turns lossy once the bridge flies."""
     from bridge.errors import BridgeError
     from bridge.session import Bridge, BridgeOptions
+    from bridge.setpoints import SetpointMode
     from sim.evaluate import episode_worlds
     from sim.sitl.faults import FaultProxy, LinkFaults
     from sim.sitl.server import Sitl, SitlOptions
 
     world = episode_worlds(cfg, seed, k, 1, n_pursuers)
     n = int(world.present[0, :-1].sum())
-    sitl = Sitl(cfg, SitlOptions(n_pursuers=n, tcp_base_port=0, speedup=speedup, episodes=1), evader,
+    sitl = Sitl(cfg, SitlOptions(n_pursuers=n, tcp_base_port=0, speedup=speedup, episodes=1,
+                                 lockstep=not realtime, lockstep_timeout_s=step_timeout_s), evader,
                 world_factory=lambda _: world)
     sitl.open()
     thread = sitl.start_thread()
@@ -77,7 +84,8 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: 
             if line.startswith("flying"):
                 proxy.set_faults(faults)
 
-        bridge = Bridge(cfg, pursuers, BridgeOptions(proxy.urls, arm=True, rate_hz=speedup / cfg.dt_s,
+        bridge = Bridge(cfg, pursuers, BridgeOptions(proxy.urls, mode=SetpointMode(mode), arm=True, sync=not realtime,
+                                                     rate_hz=speedup / cfg.dt_s if realtime else None,
                                                      connect_timeout_s=20.0), say=hear)
         try:
             report = bridge.fly(should_stop=lambda: bool(sitl.episodes_done))
@@ -96,7 +104,7 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: 
         loss, k, outcome, int(ep.world.step[0]), n, int(n - ep.world.alive[0, :-1].sum()),
         ctl.ticks if ctl else 0, ctl.missed_ticks if ctl else 0,
         c["to_vehicle_dropped"] + c["from_vehicle_dropped"], c["to_vehicle_frames"] + c["from_vehicle_frames"],
-        time.monotonic() - start, ctl.ended if ctl else "", error)
+        time.monotonic() - start, ctl.ended if ctl else "", error, sitl.stats().get("lockstep_timeouts", 0))
 
 
 def summarise(results: list[EpisodeResult]) -> list[LossRow]:

@@ -8,7 +8,8 @@ with probability `loss`, else released after `delay_s` plus a uniform [0, jitter
 order of their release times, so jitter larger than the gap between frames reorders them. A radio drops whole
 frames, so this is what a lossy link looks like to MAVLink even though TCP itself never loses bytes. Bytes that
 are not a frame are passed on at once. `cut(i)` closes endpoint i's connections (a link that vanishes);
-`set_faults` changes the faults while running. One thread, one selector, non-blocking sockets; a seed makes the
+`set_faults` changes the faults while running; `inject(index, msg)` (optional) adds bytes after each frame
+from a vehicle (hostile telemetry for fuzzing the client). One thread, one selector, non-blocking sockets; a seed makes the
 drops and delays reproducible for a given arrival order.
 """
 
@@ -61,8 +62,9 @@ class _Session:
 
 class FaultProxy:
     def __init__(self, upstreams: list[str], faults: LinkFaults = LinkFaults(), seed: int = 0,
-                 host: str = "127.0.0.1"):
+                 host: str = "127.0.0.1", inject=None):
         self.upstreams = [_address(u) for u in upstreams]
+        self.inject = inject        # inject(index, msg) -> bytes sent to the client right after that vehicle frame
         self.faults = faults
         self.rng = random.Random(seed)
         self.counters: collections.Counter[str] = collections.Counter()
@@ -206,6 +208,11 @@ class FaultProxy:
                 continue
             delay = (f.delay_s + (self.rng.uniform(0.0, f.jitter_s) if f.jitter_s else 0.0)) if faulted else 0.0
             self._push(now + delay, session, direction, frame)
+            if self.inject is not None and direction == FROM_VEHICLE:
+                extra = self.inject(session.index, msg)
+                if extra:
+                    self.counters["from_vehicle_injected"] += 1
+                    self._push(now + delay, session, direction, extra)
 
     def _push(self, release: float, session: _Session, direction: str, frame: bytes) -> None:
         self._order += 1

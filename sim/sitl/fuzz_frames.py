@@ -415,3 +415,86 @@ def draw(kind: str, rng, ctx: Context, table: dict | None = None) -> list[bytes]
 
 def new_rng(seed: int) -> random.Random:
     return random.Random(seed)
+
+
+# -- hostile telemetry (what a client such as the bridge must ignore) ---------------------------------------------
+TELEMETRY_FLOATS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("yaw", "yawspeed")}
+
+
+class HostileTelemetry:
+    """`inject(index, msg)` for `sim.sitl.faults.FaultProxy`: after a vehicle's frame, with probability `rate`,
+    hostile frames a client must not act on: noise and broken copies of that very frame (bad CRC, a changed byte,
+    a changed length, cut short), unknown ids, unknown incompat flags, the frame re-sent from another system or
+    component with random contents, and LOCAL_POSITION_NED / ATTITUDE of the vehicle with NaN or infinite fields.
+    Each is followed by zero padding, so the next real frame parses; byte-level ones that would hide a real
+    message are skipped. `counts` tallies what was sent by kind."""
+
+    KINDS = ("random_bytes", "garbage_frames", "broken_copy", "unknown_msgid", "bad_incompat", "spoofed_source",
+             "nan_telemetry")
+
+    def __init__(self, seed: int = 0, rate: float = 0.3, kinds: tuple[str, ...] = KINDS):
+        self.rng, self.rate, self.kinds = random.Random(seed), rate, kinds
+        self.codec = M.MAVLink(None, 0, 0)
+        self.counts: dict[str, int] = {}
+
+    def __call__(self, index: int, msg) -> bytes:
+        if isinstance(msg, (M.MAVLink_bad_data, M.MAVLink_unknown)) or self.rng.random() >= self.rate:
+            return b""
+        kind = self.rng.choice(self.kinds)
+        data = getattr(self, "_" + kind)(msg)
+        if not data or (kind != "nan_telemetry" and kind != "spoofed_source" and hidden_message(data)):
+            return b""
+        self.counts[kind] = self.counts.get(kind, 0) + 1
+        return data + PAD
+
+    def _random_bytes(self, msg) -> bytes:
+        return self.rng.randbytes(self.rng.randint(1, 300))
+
+    def _garbage_frames(self, msg) -> bytes:
+        return b"".join(garbage_frames(self.rng, None))
+
+    def _broken_copy(self, msg) -> bytes:
+        frame = bytearray(msg.get_msgbuf())
+        pick = self.rng.randint(0, 3)
+        if pick == 0:
+            frame[-2] ^= self.rng.randint(1, 255)                           # CRC
+        elif pick == 1:
+            frame[self.rng.randint(0, len(frame) - 1)] ^= self.rng.randint(1, 255)
+        elif pick == 2:
+            frame[1] = (frame[1] + self.rng.randint(1, 255)) & 0xFF         # length
+        else:
+            cut = self.rng.randint(1, len(frame) - 1)
+            while cut > 1 and not any(frame[cut:]):
+                cut -= 1
+            frame = frame[:cut]
+        return bytes(frame)
+
+    def _unknown_msgid(self, msg) -> bytes:
+        return unknown_msgid(self.rng, None)[0]
+
+    def _bad_incompat(self, msg) -> bytes:
+        payload = bytes(msg.get_payload() or b"\x00")
+        return raw_frame(msg.get_msgId(), payload, src=(msg.get_srcSystem(), msg.get_srcComponent()),
+                         incompat=self.rng.randint(1, 127) << 1)
+
+    def _spoofed_source(self, msg) -> bytes:
+        msg_id = msg.get_msgId()
+        if msg_id not in M.mavlink_map or msg.get_type() in ("ADSB_VEHICLE", "OBSTACLE_DISTANCE_3D"):
+            return b""                       # the enemy's track may come from any component: not spoofable here
+        system, component = msg.get_srcSystem(), msg.get_srcComponent()
+        if self.rng.random() < 0.5:
+            src = (self.rng.choice([s for s in (1, 2, 3, 7, 200, 255) if s != system]), component)
+        else:
+            src = (system, self.rng.choice([c for c in (0, 2, 100, 190, 250) if c != component]))
+        size = M.mavlink_map[msg_id].unpacker.size
+        return raw_frame(msg_id, self.rng.randbytes(size), src=src)
+
+    def _nan_telemetry(self, msg) -> bytes:
+        names = TELEMETRY_FLOATS.get(msg.get_type())
+        if names is None:
+            return b""
+        fields = {name: getattr(msg, name) for name in msg.get_fieldnames()}
+        fields[self.rng.choice(names)] = self.rng.choice((math.nan, math.inf, -math.inf))
+        copy = type(msg)(**fields)
+        self.codec.srcSystem, self.codec.srcComponent = msg.get_srcSystem(), msg.get_srcComponent()
+        return copy.pack(self.codec)

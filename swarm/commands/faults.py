@@ -14,9 +14,10 @@ def register(subparsers) -> None:
     sub = p.add_subparsers(dest="fault_command", metavar="RUN", required=True)
     loss = sub.add_parser(
         "loss", help="success rate of a policy flown through a lossy, delaying, reordering link",
-        description="The same episodes at each loss rate, flown by the bridge through a fault proxy to a real-time "
-                    "SITL (speedup F). The link is set up clean and turns lossy when the bridge starts flying. The "
-                    "in-process figure for the same episodes is printed as a reference.",
+        description="The same episodes at each loss rate, flown by the bridge through a fault proxy to a SITL "
+                    "in real time x F, the bridge at one tick per world step (or --lockstep). The link is set up clean and turns lossy "
+                    "when the bridge starts flying. The in-process figure for the same episodes is printed as a "
+                    "reference.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     loss.add_argument("--rates", default="0,0.1,0.2,0.3", metavar="P,P,...", help="loss rates, each direction")
     loss.add_argument("--episodes", type=int, default=10, help="episodes per loss rate")
@@ -24,9 +25,20 @@ def register(subparsers) -> None:
     loss.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
     loss.add_argument("--evader", default="scripted", metavar="SPEC")
     loss.add_argument("--n-pursuers", type=int, default=None, metavar="N", help="pursuers (default drawn 3..6)")
-    loss.add_argument("--speedup", type=float, default=10.0, metavar="F", help="SITL real time x F")
-    loss.add_argument("--delay", type=float, default=0.01, metavar="S", help="one-way delay (wall s) when lossy")
-    loss.add_argument("--jitter", type=float, default=0.02, metavar="S", help="extra random delay (wall s)")
+    loss.add_argument("--lockstep", action="store_true",
+                      help="a lockstep SITL (step timeout --step-timeout) and the bridge ticking on telemetry "
+                           "instants instead of real time; under loss the bridge then rarely sees a complete instant")
+    loss.add_argument("--speedup", type=float, default=10.0, metavar="F", help="real time x F (not with --lockstep)")
+    loss.add_argument("--mode", choices=["velocity", "acceleration"], default="acceleration",
+                      help="setpoints; velocity + yaw is integrated over the bridge's wall-clock period, which is "
+                           "only right at speedup 1")
+    loss.add_argument("--step-timeout", type=float, default=0.05, metavar="S",
+                      help="lockstep: wall seconds the SITL waits for a lost setpoint before stepping anyway")
+    loss.add_argument("--delay", type=float, default=0.005, metavar="S",
+                      help="one-way delay (wall s) in flight, at every loss rate")
+    loss.add_argument("--jitter", type=float, default=0.01, metavar="S",
+                      help="extra random delay (wall s), which reorders frames; lockstep ticks need the frames of "
+                           "one instant in order (EXTENDED_SYS_STATE carries no time): use 0 with --lockstep")
     loss.add_argument("--json", metavar="FILE", help="also write every episode and the table as JSON")
     loss.set_defaults(func=run_loss)
     soak = sub.add_parser(
@@ -58,19 +70,23 @@ def run_loss(args: argparse.Namespace) -> int:
     cfg = ScenarioConfig()
     spec = args.pursuers or default_spec("pursuers")
     pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    clock = (f"lockstep, step timeout {args.step_timeout:g} s" if args.lockstep
+             else f"real time x{args.speedup:g}")
     print(f"swarm faults loss: pursuers={spec} evader={args.evader}, {args.episodes} episodes per rate, seed "
-          f"{args.seed}, SITL real time x{args.speedup:g}, delay {args.delay:g} s + jitter {args.jitter:g} s when lossy")
+          f"{args.seed}, {args.mode} setpoints, SITL {clock}, delay {args.delay:g} s + jitter {args.jitter:g} s in flight")
     ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
     print(f"  in-process (no MAVLink): captured {ref.captured}/{ref.episodes}")
     results = []
     for rate in rates:
         for k in range(args.episodes):
             r = fly_episode(cfg, pursuers, evader, args.seed, k, rate, args.speedup, args.delay, args.jitter,
-                            args.n_pursuers)
+                            args.n_pursuers, realtime=not args.lockstep, step_timeout_s=args.step_timeout,
+                            mode=args.mode)
             results.append(r)
             print(f"  loss {rate:4.0%} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
                   f"pursuers ({r.lost_pursuers} lost), {r.ticks} ticks ({r.missed_ticks} missed), "
-                  f"{r.dropped}/{r.frames} frames dropped, {r.wall_s:.1f} s" + (f"; {r.error}" if r.error else ""),
+                  f"{r.dropped}/{r.frames} frames dropped, {r.step_timeouts} steps without every setpoint, "
+                  f"{r.wall_s:.1f} s" + (f"; {r.error}" if r.error else ""),
                   flush=True)
     rows = summarise(results)
     print("\n| loss (each way) | episodes | captured | success | 95% CI | outcomes | frames dropped | errors |")

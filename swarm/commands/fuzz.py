@@ -1,4 +1,5 @@
-"""`swarm fuzz sitl`: hostile MAVLink input against a SITL over its real sockets; crashes and state changes."""
+"""`swarm fuzz sitl` / `swarm fuzz bridge`: hostile MAVLink input against the SITL (over its real sockets) or into
+the bridge's telemetry; crashes and state changes."""
 
 from __future__ import annotations
 
@@ -8,7 +9,8 @@ import json
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
-        "fuzz", help="fuzz the SITL's MAVLink input (random bytes, bad frames, NaN fields, floods, replays)",
+        "fuzz", help="fuzz MAVLink input: the SITL's (random bytes, bad frames, NaN fields, floods, replays) or "
+                     "the bridge's telemetry",
         description="Serves a SITL held still (lockstep, vehicles armed in GUIDED, the world waiting for a "
                     "setpoint) and sends it hostile input over TCP in batches; after each batch every link must "
                     "answer a probe and no vehicle or world state may have changed. Prints frames tried, crashes "
@@ -26,6 +28,18 @@ def register(subparsers) -> None:
     s.add_argument("--batch", type=int, default=20, metavar="K", help="inputs between state checks (default 20)")
     s.add_argument("--json", action="store_true", help="print the report as JSON")
     s.set_defaults(func=run)
+    b = sub.add_parser(
+        "bridge", help="fuzz the bridge's telemetry input",
+        description="Flies one lockstep episode twice through a relay, clean and with hostile telemetry injected "
+                    "after real frames (broken copies, noise, unknown ids, spoofed sources, NaN fields); the two "
+                    "flights must be equal bit for bit and the bridge must not stop. Exits 1 otherwise.")
+    b.add_argument("--steps", type=int, default=200, metavar="N", help="world steps to fly (default 200)")
+    b.add_argument("--seed", type=int, default=0, help="episode and generator seed")
+    b.add_argument("--rate", type=float, default=0.3, metavar="P",
+                   help="chance of hostile frames after each real one (default 0.3)")
+    b.add_argument("--n-pursuers", type=int, default=3, metavar="N", help="vehicles (default 3)")
+    b.add_argument("--no-nan", action="store_true", help="leave out telemetry with NaN / infinite fields")
+    b.set_defaults(func=run_bridge)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -68,3 +82,26 @@ def run(args: argparse.Namespace) -> int:
         for line in report.findings:
             print(f"  FINDING: {line}")
     return 0 if report.ok else 1
+
+
+def run_bridge(args: argparse.Namespace) -> int:
+    from policies.scripted import evader, pursuers
+    from sim.config import ScenarioConfig
+    from sim.sitl.fuzz_frames import HostileTelemetry
+    from swarm.bridge_fuzz import fuzz_bridge
+    from swarm.errors import UserError
+
+    if args.steps < 1 or not 0 < args.rate <= 1 or args.n_pursuers < 1:
+        raise UserError("--steps >= 1, --rate in (0, 1], --n-pursuers >= 1")
+    cfg = ScenarioConfig()
+    if args.n_pursuers > cfg.n_pursuers_max:
+        raise UserError(f"--n-pursuers at most {cfg.n_pursuers_max}")
+    kinds = tuple(k for k in HostileTelemetry.KINDS if not (args.no_nan and k == "nan_telemetry"))
+    r = fuzz_bridge(cfg, pursuers, evader, args.steps, args.seed, args.n_pursuers, args.rate, kinds)
+    print(f"swarm fuzz bridge (seed {args.seed}): {r.injected} hostile inputs over {r.steps} steps "
+          f"({', '.join(f'{k} {v}' for k, v in sorted(r.by_kind.items()))}): crashes {r.crashes}, state changes "
+          f"{r.state_changes}; the bridge counted {r.bad_frames_counted} bad frames and ignored "
+          f"{r.ignored_counted} messages of other systems or components")
+    for line in r.findings:
+        print(f"  FINDING: {line}")
+    return 0 if r.ok else 1

@@ -1,0 +1,28 @@
+"""Hostile telemetry into the bridge (injected after real frames of a lockstep SITL): the flight must equal a clean
+one bit for bit, and the bridge must not stop."""
+
+from __future__ import annotations
+
+import pytest
+
+from policies.scripted import evader, pursuers
+from sim.sitl.fuzz_frames import HostileTelemetry
+from swarm.bridge_fuzz import fuzz_bridge
+
+NOT_NAN = tuple(k for k in HostileTelemetry.KINDS if k != "nan_telemetry")
+
+
+def test_broken_spoofed_and_unknown_telemetry_changes_nothing(cfg):
+    report = fuzz_bridge(cfg, pursuers, evader, steps=50, seed=3, n_pursuers=3, rate=0.3, kinds=NOT_NAN)
+    assert report.ok, report.findings
+    assert report.steps == 50 and report.injected > 100 and set(report.by_kind) == set(NOT_NAN)
+    assert report.bad_frames_counted > 0 and report.ignored_counted > 0
+
+
+@pytest.mark.xfail(strict=True, reason="bridge/vehicle.py takes LOCAL_POSITION_NED / ATTITUDE with NaN or infinite "
+                                       "fields as the vehicle's state; the policy then returns NaN and the flight "
+                                       "ends with PolicyError (every vehicle is held). It should refuse them.")
+def test_nan_telemetry_is_refused_and_the_flight_goes_on(cfg):
+    report = fuzz_bridge(cfg, pursuers, evader, steps=30, seed=4, n_pursuers=3, rate=0.05,
+                         kinds=("nan_telemetry",))
+    assert report.ok, report.findings
