@@ -68,12 +68,13 @@ def kill(proc: subprocess.Popen) -> None:
 
 def fly_args(urls, *extra):
     return ["fly", *[a for u in urls for a in ("--connect", u)], "--arm", "--policy", "scripted",
-            "--rate", f"{RATE_HZ:g}", "--connect-timeout", "20", *extra]
+            "--rate", f"{RATE_HZ:g}", "--connect-timeout", "20", "--mode", "acceleration", *extra]
 
 
-def test_killed_bridge_leaves_the_vehicles_holding_within_the_setpoint_timeout(serve):
+def test_killed_bridge_leaves_the_vehicles_holding_and_its_log_readable(serve, tmp_path):
     sitl = serve(n_pursuers=3, speedup=SPEEDUP, seed=2)
-    bridge = swarm(*fly_args([e["tcp"] for e in sitl.endpoints], "--no-log"))
+    bridge = swarm(*fly_args([e["tcp"] for e in sitl.endpoints],
+                             "--out", str(tmp_path / "fly")))
     try:
         lines = Lines(bridge)
         lines.wait(r"flying 3 vehicle")
@@ -99,6 +100,16 @@ def test_killed_bridge_leaves_the_vehicles_holding_within_the_setpoint_timeout(s
         assert timeout_s <= after_s <= timeout_s + 2 * sitl.cfg.dt_s + 0.3, (sysid, after_s)
     assert all(v.mode.value == "GUIDED" and v.in_air and not v.lost for v in sitl.vehicles)
     assert sitl.episode.outcome.name == "RUNNING"
+
+    from logs.reader import open_run
+    deadline = time.monotonic() + 10                   # the log's writer may outlive the killed bridge briefly
+    while True:
+        log = open_run(tmp_path / "fly" / "run.mcap")
+        if log.n_messages or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
+    assert log.cut_short and log.n_messages > 0, log.describe()
+    assert any(t.endswith("/to_vehicle") for t in log.message_counts), log.describe()
 
 
 def _fly_until_the_sitl_dies(tmp_path):
