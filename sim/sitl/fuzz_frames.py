@@ -13,7 +13,8 @@ well framed, content refused (`FRAME_KINDS`):
   bad_setpoint (unsupported frame or mask, NaN, infinite or out-of-range used fields), bad_command (unsupported
   ids, NaN in used params, arm with param1 not 0/1, disarm in flight without force, unknown modes, intervals of
   unstreamable messages), bad_set_mode, bad_param_set (NaN, infinite, out of range, read-only, unknown names),
-  mission_upload (uploads and clears, refused: the world is fixed), bad_stream_request, other_target (a valid
+  mission_upload (uploads and clears, refused: the world is fixed), bad_stream_request, random_reads (parameter,
+  mission and message requests with any index or id: answered, nothing changes), other_target (a valid
   command for another system or component), oversized_payload (a refused setpoint in a 255-byte payload, right
   CRC), flood_frames (hundreds of refused frames at once);
 signed links only (`SIGNED_KINDS`): unsigned_valid, mavlink1_valid, wrong_key (a valid command signed with
@@ -302,9 +303,8 @@ def refused_param_set(rng, ctx: Context):
         name, value = rng.choice(READ_ONLY_PARAMS), rng.uniform(-1e3, 1e3)
     else:
         name = "".join(rng.choice("ABCDEFGHIJKLMNOPQRSTUVWXYZ_0123456789") for _ in range(rng.randint(1, 16)))
-        while name in WRITABLE_PARAMS or name in READ_ONLY_PARAMS:
-            name += "X" if len(name) < 16 else ""
-            name = name[-16:] if name in WRITABLE_PARAMS or name in READ_ONLY_PARAMS else name
+        if name in WRITABLE_PARAMS or name in READ_ONLY_PARAMS:
+            name = (name + "X")[:16]               # the longest real name has 15 characters
         value = rng.uniform(0.5, 5.0)
     return M.MAVLink_param_set_message(ctx.sysid, 1, name.encode("ascii"), value, M.MAV_PARAM_TYPE_REAL32)
 
@@ -328,6 +328,24 @@ def bad_stream_request(rng, ctx: Context) -> list[bytes]:
         stream = rng.randint(0, 255)
     return [ctx.pack(M.MAVLink_request_data_stream_message(ctx.sysid, 1, stream, rng.randint(0, 65535),
                                                            rng.randint(0, 1)))]
+
+
+def random_reads(rng, ctx: Context) -> list[bytes]:
+    """Requests that only read (answered, no state change), with any indices, ids and types."""
+    s, pick = ctx.sysid, rng.randint(0, 4)
+    if pick == 0:
+        name = rng.choice(READ_ONLY_PARAMS + tuple(WRITABLE_PARAMS) + ("", "NOPE"))
+        msg = M.MAVLink_param_request_read_message(s, 1, name.encode("ascii"), rng.randint(-32768, 32767))
+    elif pick == 1:
+        msg = M.MAVLink_mission_request_int_message(s, 1, rng.randint(0, 65535), rng.randint(0, 255))
+    elif pick == 2:
+        msg = M.MAVLink_mission_request_list_message(s, 1, rng.randint(0, 255))
+    elif pick == 3:
+        command = rng.choice((M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_GET_MESSAGE_INTERVAL))
+        msg = M.MAVLink_command_long_message(s, 1, command, 0, float(rng.randint(-5, 100000)), *[nasty(rng)] * 6)
+    else:
+        msg = M.MAVLink_param_request_list_message(s, 1)
+    return [ctx.pack(msg)]
 
 
 def other_target(rng, ctx: Context) -> list[bytes]:
@@ -379,7 +397,7 @@ def replay(rng, ctx: Context) -> list[bytes]:
 BYTE_KINDS = {f.__name__: f for f in (random_bytes, garbage_frames, truncated, bad_crc, corrupt_byte, length_lie,
                                       bad_incompat, oversized, flood_bytes)}
 FRAME_KINDS = {f.__name__: f for f in (unknown_msgid, unhandled_message, bad_setpoint, bad_command, bad_set_mode,
-                                       bad_param_set, mission_upload, bad_stream_request, other_target,
+                                       bad_param_set, mission_upload, bad_stream_request, random_reads, other_target,
                                        oversized_payload, flood_frames)}
 SIGNED_KINDS = {f.__name__: f for f in (unsigned_valid, mavlink1_valid, wrong_key, replay)}
 
