@@ -81,6 +81,11 @@ def raw_frame(msg_id: int, payload: bytes, seq: int = 0, src: tuple[int, int] = 
     return header + payload + struct.pack("<H", crc.crc)
 
 
+def f32(value: float) -> float:
+    """`value` as it arrives in a float field (float32 on the wire): range decisions are made on this."""
+    return struct.unpack("<f", struct.pack("<f", value))[0]
+
+
 def nasty(rng) -> float:
     return rng.choice(NASTY_FLOATS) if rng.random() < 0.8 else rng.uniform(-1e6, 1e6)
 
@@ -218,7 +223,7 @@ def refused_setpoint(rng, ctx: Context):
     name = rng.choice(targets)
     value = nasty(rng)
     bound = {"yaw": 4 * math.pi, "rate": 20.0}.get(name, 100.0)
-    if math.isfinite(value) and abs(value) <= bound:
+    if math.isfinite(value) and abs(f32(value)) <= bound:
         value = math.copysign(bound * rng.uniform(1.01, 1e6), value or 1.0)
     fields[name] = value
     return _setpoint(rng, ctx, frame, mask, **fields)
@@ -297,7 +302,7 @@ def refused_param_set(rng, ctx: Context):
         name = rng.choice(sorted(WRITABLE_PARAMS))
         lo, hi = WRITABLE_PARAMS[name]
         value = nasty(rng)
-        if math.isfinite(value) and lo <= value <= hi:
+        if math.isfinite(value) and lo <= f32(value) <= hi:    # -1e-300 is -0.0 on the wire: in range
             value = hi + 1 + abs(value)
     elif pick == 1:
         name, value = rng.choice(READ_ONLY_PARAMS), rng.uniform(-1e3, 1e3)
