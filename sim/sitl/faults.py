@@ -111,6 +111,12 @@ class FaultProxy:
         self._wake()
         if self._thread is not None:
             self._thread.join(5)
+        else:                       # never started: the loop's clean-up has not run
+            for sock in self.listeners:
+                sock.close()
+            self.selector.close()
+            self._wake_r.close()
+            self._wake_w.close()
 
     def __enter__(self) -> "FaultProxy":
         return self.start()
