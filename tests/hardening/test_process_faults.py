@@ -73,6 +73,14 @@ def fly_args(urls, *extra):
 
 def test_killed_bridge_leaves_the_vehicles_holding_and_its_log_readable(serve, tmp_path):
     sitl = serve(n_pursuers=3, speedup=SPEEDUP, seed=2)
+    hold_step_s: dict[int, float] = {}
+
+    def on_step(episode, result, sim_time_s: float) -> None:     # in the SITL's thread, after each step
+        for v in sitl.vehicles:
+            if v.timed_out and v.sysid not in hold_step_s:
+                hold_step_s[v.sysid] = sim_time_s - sitl.cfg.dt_s     # the time of the step that held
+
+    sitl.on_step = on_step
     bridge = swarm(*fly_args([e["tcp"] for e in sitl.endpoints],
                              "--out", str(tmp_path / "fly")))
     try:
@@ -87,17 +95,13 @@ def test_killed_bridge_leaves_the_vehicles_holding_and_its_log_readable(serve, t
     finally:
         kill(bridge)
     timeout_s = sitl.vehicles[0].params.get("GUID_TIMEOUT")
-    held_after_s = {}
     deadline = time.monotonic() + 3 * timeout_s / SPEEDUP + 5
-    while len(held_after_s) < 3 and time.monotonic() < deadline:
-        now_us = sitl.clock.now_us(time.monotonic())
-        for v in sitl.vehicles:
-            if v.timed_out and v.sysid not in held_after_s:
-                held_after_s[v.sysid] = (now_us - v.setpoint_us) / 1e6
-        time.sleep(0.01)
-    assert len(held_after_s) == 3, held_after_s
-    for sysid, after_s in held_after_s.items():      # the hold starts at the first world step past the timeout
-        assert timeout_s <= after_s <= timeout_s + 2 * sitl.cfg.dt_s + 0.3, (sysid, after_s)
+    while not all(hold_step_s.get(v.sysid) for v in sitl.vehicles) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert len(hold_step_s) == 3, hold_step_s
+    for v in sitl.vehicles:          # the first world step more than GUID_TIMEOUT after the last setpoint holds
+        after_s = hold_step_s[v.sysid] - v.setpoint_us / 1e6
+        assert timeout_s < after_s <= timeout_s + sitl.cfg.dt_s + 1e-6, (v.sysid, after_s)
     assert all(v.mode.value == "GUIDED" and v.in_air and not v.lost for v in sitl.vehicles)
     assert sitl.episode.outcome.name == "RUNNING"
 
@@ -146,10 +150,14 @@ def test_killed_sitl_is_reported_and_nothing_is_commanded_after_it(sitl_killed):
     from logs.reader import open_run
     log = open_run(log_path)
     assert not log.cut_short, log.cut_short_reason
-    sent = [m.log_time_ns for m in log.messages() if m.topic.endswith("/to_vehicle")]
+    messages = list(log.messages())
+    lost_ns = {m.decoded["sysid"]: m.log_time_ns for m in messages
+               if m.topic == "/link/events" and m.decoded["kind"] == "lost"}
+    assert len(lost_ns) == 3 and min(lost_ns.values()) >= killed_ns, lost_ns
+    sent = [(int(m.topic.split("/")[2]), m.log_time_ns) for m in messages if m.topic.endswith("/to_vehicle")]
     assert sent, "the log holds no frames sent to the vehicles"
-    late = [t for t in sent if t > killed_ns + 2e9 / RATE_HZ]
-    assert not late, f"{len(late)} frames sent to the vehicles after the SITL died"
+    late = [(sysid, t) for sysid, t in sent if t > lost_ns[sysid]]
+    assert not late, f"{len(late)} frames sent to vehicles after the bridge knew they were gone"
 
 
 def test_killed_sitl_makes_the_bridge_exit_nonzero(sitl_killed):
