@@ -33,6 +33,8 @@ class EnemyTrack:
             if int(msg.ICAO_address) == self.icao:
                 self.adsb, self.adsb_wall_s = msg, wall_s
         elif kind == "OBSTACLE_DISTANCE_3D" and self.icao is not None and int(msg.obstacle_id) == self.icao & 0xFFFF:
+            if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
+                return  # a NaN track would reach the policy; keep the last good one
             if self.local is None or msg.time_boot_ms >= self.local.time_boot_ms:
                 self.local, self.local_wall_s = msg, wall_s
 

@@ -34,6 +34,13 @@ class Sample:
         return math.hypot(*self.vel_ned_m_s)
 
 
+_STATE_FIELDS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("yaw",)}
+
+
+def _finite(msg, fields: tuple[str, ...]) -> bool:
+    return all(math.isfinite(getattr(msg, name)) for name in fields)
+
+
 class VehicleState:
     def __init__(self, slot: int, url: str):
         self.slot, self.url = slot, url
@@ -51,6 +58,7 @@ class VehicleState:
         self.replies: collections.deque = collections.deque(maxlen=512)
         self.texts: list[str] = []
         self.ignored = 0                  # messages of other systems or components on this link
+        self.refused = 0                  # state messages with NaN or infinite fields, not taken
         self.lost: str | None = None      # why the bridge no longer flies it
         self.controlled = False           # the bridge switched it to GUIDED / OFFBOARD
         self.was_in_air = False
@@ -99,6 +107,10 @@ class VehicleState:
             return []
         if kind == "HEARTBEAT":
             return self._on_heartbeat(msg, wall_s)
+        if kind in _STATE_FIELDS and not _finite(msg, _STATE_FIELDS[kind]):
+            # A NaN or infinite state would reach the policy; keep the last good sample instead.
+            self.refused += 1
+            return [("other", f"refused {kind} with a non-finite field")] if self.refused == 1 else []
         if kind == "LOCAL_POSITION_NED":
             self.lpn = msg
             self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))

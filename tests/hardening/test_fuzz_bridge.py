@@ -19,9 +19,6 @@ def test_broken_spoofed_and_unknown_telemetry_changes_nothing(cfg):
     assert report.bad_frames_counted > 0 and report.ignored_counted > 0
 
 
-@pytest.mark.xfail(strict=True, reason="bridge/vehicle.py takes LOCAL_POSITION_NED / ATTITUDE with NaN or infinite "
-                                       "fields as the vehicle's state; the policy then returns NaN and the flight "
-                                       "ends with PolicyError (every vehicle is held). It should refuse them.")
 def test_nan_telemetry_is_refused_and_the_flight_goes_on(cfg):
     report = fuzz_bridge(cfg, pursuers, evader, steps=30, seed=4, n_pursuers=3, rate=0.05,
                          kinds=("nan_telemetry",))
