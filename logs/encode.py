@@ -19,6 +19,8 @@ import numpy as np
 from logs import foxglove_msgs as fox
 from logs import schemas as S
 from logs.frame import WorldFrame
+from sim.observe import observe
+from sim.world import World
 
 _ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
 
@@ -34,6 +36,9 @@ def encode_log(payload: tuple) -> bytes:
 
 
 CODECS = {"json": encode_json, "log": encode_log}
+
+
+OBSERVE_BATCH = 32     # frames whose observations are computed together (sim.observe is vectorised over worlds)
 
 
 def _static_key(frame: WorldFrame) -> tuple:
@@ -52,6 +57,7 @@ class WorldExpander:
         self._static: tuple | None = None
         self._present: np.ndarray | None = None
         self.cfg = None                  # the run's ScenarioConfig (a `config` item), for obs computed here
+        self._pending: list[tuple] = []  # (frame, t_ns, stamp) whose observations are computed here, in a batch
 
     def expand(self, item: tuple) -> list[tuple]:
         _, frame, t_ns, events, size_m, obs, actions, rewards = item
@@ -75,14 +81,31 @@ class WorldExpander:
             level = "warning" if ev.kind in ("lost", "breached") else "info"
             out.append((ch(S.T_LOG), t_ns, t_ns, 0, encode_log((text, t_ns, level, "world"))))
         stamp = {"sim_time_s": frame.sim_time_s, "step": step, "world_index": frame.world_index}
-        if isinstance(obs, str):         # logs.runlog.OBSERVE: the observations of this very frame
-            from sim.observe import observe
-            obs = observe(frame.to_world(), self.cfg)[0]
-        if obs is not None:
+        if isinstance(obs, str):         # logs.runlog.OBSERVE: the observations of this very frame, computed
+            if self._pending and self._pending[0][0].pos_m.shape != frame.pos_m.shape or \
+                    self._pending and self._pending[0][0].nfz_radius_m.shape != frame.nfz_radius_m.shape:
+                out += self.flush_observations()
+            self._pending.append((frame, t_ns, stamp))
+            if len(self._pending) >= OBSERVE_BATCH:
+                out += self.flush_observations()
+        elif obs is not None:
             out.append((ch(S.T_OBSERVATIONS), t_ns, t_ns, 0, encode_json({**stamp, "obs": obs.tolist()})))
         if actions is not None:
             out.append((ch(S.T_ACTIONS), t_ns, t_ns, 0, encode_json(
                 {**stamp, "accel_m_s2": actions[:, 0].tolist(), "heading_rate_rad_s": actions[:, 1].tolist()})))
         if rewards is not None:
             out.append((ch(S.T_REWARDS), t_ns, t_ns, 0, encode_json({**stamp, "reward": rewards.tolist()})))
+        return out
+
+    def flush_observations(self) -> list[tuple]:
+        """The `/rl/observations` messages of the frames waiting for theirs: one `sim.observe.observe` call over
+        all of them as one batch of worlds (rows are independent, so each row equals observe of its own world)."""
+        if not self._pending:
+            return []
+        frames = [p[0] for p in self._pending]
+        obs = observe(World.concat([f.to_world() for f in frames]), self.cfg)
+        ch = self._ch(S.T_OBSERVATIONS)
+        out = [(ch, t_ns, t_ns, 0, encode_json({**stamp, "obs": row.tolist()}))
+               for (_, t_ns, stamp), row in zip(self._pending, obs)]
+        self._pending = []
         return out

@@ -65,8 +65,11 @@ def blueprint(cfg: ScenarioConfig) -> rrb.Blueprint:
 class RerunSink:
     """Logs WorldFrames and metrics to one recording stream."""
 
-    def __init__(self, recording: rr.RecordingStream, trail_steps: int = style.TRAIL_STEPS):
-        self.rec = recording
+    def __init__(self, recording: rr.RecordingStream | None, trail_steps: int = style.TRAIL_STEPS,
+                 spec: dict | None = None):
+        self._rec = recording
+        self._spec = spec                 # how to create the recording, until it is created
+        self._moved = False               # handed to a run log's writer process (`take_spec`)
         self._trail_steps = trail_steps
         self._trails: dict[int, deque] = {}
         self._styled_agents: set[int] = set()
@@ -77,8 +80,40 @@ class RerunSink:
     @classmethod
     def create(cls, run_name: str, *, rrd_path: str | Path | None = None, connect_url: str | None = None,
                spawn: bool = False, cfg: ScenarioConfig | None = None) -> "RerunSink":
-        """A new recording (its own id) sent to a file, a viewer at a gRPC URL, a spawned viewer, or several."""
-        rec = rr.RecordingStream(APP_ID, recording_id=f"{run_name}-{uuid.uuid4().hex[:8]}")
+        """A new recording (its own id) sent to a file, a viewer at a gRPC URL, a spawned viewer, or several.
+
+        The recording stream is created at first use. Passed to `RunLog.open` before that, the sink moves to the
+        run log's writer process (`take_spec`): the picture is drawn there, off the control loop, from the same
+        frames, and `RunLog.close` returns once the recording is complete."""
+        spec = {"run_name": run_name, "rrd_path": None if rrd_path is None else str(rrd_path),
+                "connect_url": connect_url, "spawn": bool(spawn), "cfg": cfg,
+                "recording_id": f"{run_name}-{uuid.uuid4().hex[:8]}"}
+        return cls(None, spec=spec)
+
+    @classmethod
+    def from_spec(cls, spec: dict) -> "RerunSink":
+        sink = cls(None, spec=spec)
+        sink.rec  # noqa: B018 - create it now
+        return sink
+
+    def take_spec(self) -> dict | None:
+        """The recording's spec, handing the sink over (this object then logs nothing); None once it is in use."""
+        if self._rec is not None or self._spec is None:
+            return None
+        self._moved = True
+        return self._spec
+
+    @property
+    def rec(self) -> rr.RecordingStream:
+        if self._rec is None:
+            if self._moved:
+                raise RuntimeError("this Rerun sink was handed to a run log's writer process")
+            self._open(**self._spec)
+        return self._rec
+
+    def _open(self, run_name: str, rrd_path: str | None, connect_url: str | None, spawn: bool,
+              cfg: ScenarioConfig | None, recording_id: str) -> None:
+        rec = rr.RecordingStream(APP_ID, recording_id=recording_id)
         sinks = []
         if rrd_path is not None:
             Path(rrd_path).parent.mkdir(parents=True, exist_ok=True)
@@ -92,10 +127,9 @@ class RerunSink:
                 sinks.append(rr.GrpcSink())
         if sinks:
             rec.set_sinks(*sinks, default_blueprint=bp)
-        sink = cls(rec)
+        self._rec = rec
         if cfg is not None:
-            sink.style_world(cfg)
-        return sink
+            self.style_world(cfg)
 
     # -- static styling -------------------------------------------------------------------------------
     def style_world(self, cfg: ScenarioConfig) -> None:
@@ -232,8 +266,12 @@ class RerunSink:
         self.rec.log("events", rr.TextLog(text, level=level))
 
     def close(self) -> None:
-        self.rec.flush()
-        self.rec.disconnect()
+        """Flush and disconnect (nothing to do for a sink handed to a run log: the run log closes it)."""
+        if self._moved:
+            return
+        rec = self.rec
+        rec.flush()
+        rec.disconnect()
 
 
 def _shade(a: int) -> tuple[int, int, int, int]:

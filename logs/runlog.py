@@ -62,16 +62,24 @@ class RunLog:
         self._t0_wall_s = time.time()
         self._sent_cfg: ScenarioConfig | None = None
         self._mavlink: dict[tuple, int] = {}     # (sysid, direction) -> channel id
+        self._rerun_in_writer = False
 
     @classmethod
     def open(cls, path: str | Path, metadata: dict[str, str], *, cfg: ScenarioConfig | None = None,
              world_index: int = 0, queue_max: int = 200_000, flush_interval_s: float = 1.0,
              rerun_sink=None, process: bool = True) -> "RunLog":
         """Create the file, write the `swarm.run` metadata record and register the fixed channels.
-        process=False: serialise in a thread of this process instead of a writer process."""
+        process=False: serialise in a thread of this process instead of a writer process. A `RerunSink` not yet
+        in use moves to the writer process (its recording is complete when `close` returns); one already in use
+        stays in this process."""
         writer = McapRunWriter(path, queue_max=queue_max, flush_interval_s=flush_interval_s, process=process)
         writer.add_metadata(S.METADATA_RUN, metadata)
+        spec = rerun_sink.take_spec() if process and rerun_sink is not None else None
+        if spec is not None:             # the picture is drawn by the writer process, from the same frames
+            writer.add_rerun(spec)
+            rerun_sink = None
         log = cls(writer, cfg, world_index, rerun_sink)
+        log._rerun_in_writer = spec is not None
         for topic, name in ((S.T_WORLD_STATE, "swarm.WorldState"), (S.T_WORLD_EVENTS, "swarm.WorldEvent"),
                             (S.T_OBSERVATIONS, "swarm.Observations"), (S.T_ACTIONS, "swarm.Actions"),
                             (S.T_REWARDS, "swarm.Rewards"), (S.T_SETPOINTS, "swarm.Setpoint"),
@@ -211,6 +219,8 @@ class RunLog:
                             **{k: float(v) for k, v in metrics.items() if k not in known}}}
         if self._rerun is not None:
             self._rerun.log_metrics(body)
+        elif self._rerun_in_writer:
+            self._w.add_rerun_metrics(body, time.time())
         return self._w.write_encoded(self._channels[S.T_TRAIN_METRICS], time.time_ns(), "json", body)
 
     def log_eval(self, name: str, rows: list[dict]) -> bool:

@@ -29,6 +29,7 @@ import collections
 import json
 import os
 import pickle
+import signal
 import struct
 import subprocess
 import sys
@@ -36,12 +37,64 @@ import threading
 import time
 from pathlib import Path
 
+from logs import writer_proc         # imported here, so a forked writer process starts with it loaded
 from logs.errors import LogError
 
 _STOP = ("stop",)
 _HEADER = struct.Struct("<I")
-_FEED_INTERVAL_S = 0.005
+_FEED_INTERVAL_S = 0.02
 _PIPE_BYTES = 1 << 20
+# The writer needs no BLAS/OpenMP thread pools (starting them costs CPU the run could use).
+_ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+WRITER_NICE = 5          # the writer process runs at a lower priority than the run (see logs.writer_proc)
+START = "fork" if hasattr(os, "fork") else "exec"   # how the writer process starts (see _fork_writer)
+
+
+def _fork_writer(fds: tuple[int, int, int], config: dict, close_in_child: tuple[int, ...]) -> int:
+    """The writer process as a fork of this one: it starts at once, with every module already imported (an exec'd
+    interpreter spends about 0.2 s of CPU importing numpy, protobuf and mcap). The child keeps only its three
+    descriptors (and stdio), so it holds none of the run's sockets or files open; it leaves with os._exit."""
+    pid = os.fork()
+    if pid:
+        return pid
+    rc = 1
+    try:
+        os.setsid()                      # no terminal signals: the run closes the log on Ctrl-C
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for fd in close_in_child:
+            os.close(fd)
+        keep = sorted({0, 1, 2, *fds})
+        for lo, hi in zip(keep, keep[1:] + [_max_fd()]):
+            if hi > lo + 1:
+                os.closerange(lo + 1, hi)
+        rc = writer_proc.main([str(fds[0]), str(fds[1]), str(fds[2]), json.dumps(config)])
+    except BaseException:  # noqa: BLE001 - the child must never return into the run's code
+        try:
+            import traceback
+            traceback.print_exc()
+        except BaseException:  # noqa: BLE001
+            pass
+    finally:
+        os._exit(rc)
+
+
+def _max_fd() -> int:
+    try:
+        return max(int(fd) for fd in os.listdir("/proc/self/fd")) + 1
+    except (OSError, ValueError):
+        return os.sysconf("SC_OPEN_MAX") if hasattr(os, "sysconf") else 4096
+
+
+def _exec_writer(fds: tuple[int, int, int], config: dict) -> int:
+    """The writer process as a fresh interpreter (`python -m logs.writer_proc`)."""
+    root = str(Path(__file__).resolve().parent.parent)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])]),
+           **_ONE_THREAD}
+    args = [sys.executable, "-m", "logs.writer_proc", *(str(fd) for fd in fds), json.dumps(config)]
+    # Its own session: a Ctrl-C in the terminal reaches the run (which then closes the log), not the writer.
+    proc = subprocess.Popen(args, pass_fds=fds, env=env, start_new_session=True, stdin=subprocess.DEVNULL)
+    proc.returncode = 0                  # reaped by McapRunWriter with os.waitpid, not by Popen
+    return proc.pid
 
 
 class McapRunWriter:
@@ -66,15 +119,15 @@ class McapRunWriter:
         self.dropped = 0
         self.dropped_by_topic: collections.Counter = collections.Counter()
         self.queue_high_water = 0
+        self.rerun_error: str | None = None
         self._error: BaseException | str | None = None
         self._closed = False
-        self._proc: subprocess.Popen | None = None
+        self._pid: int | None = None
         if process:
             self._start_process(file)
             target = self._feed
         else:
-            from logs.writer_proc import McapSink
-            self._sink = McapSink(file, **self._config)
+            self._sink = writer_proc.McapSink(file, **self._config)
             target = self._run_sink
         self._thread = threading.Thread(target=target, name=f"mcap-writer:{self.path.name}", daemon=True)
         self._thread.start()
@@ -87,14 +140,13 @@ class McapRunWriter:
             fcntl.fcntl(data_w, getattr(fcntl, "F_SETPIPE_SZ", 1031), _PIPE_BYTES)
         except (ImportError, OSError):
             pass
-        root = str(Path(__file__).resolve().parent.parent)
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([root, *filter(None, [os.environ.get("PYTHONPATH")])])}
-        args = [sys.executable, "-m", "logs.writer_proc", str(data_r), str(result_w), str(file.fileno()),
-                json.dumps(self._config)]
+        fds = (data_r, result_w, file.fileno())
+        config = {**self._config, "nice": WRITER_NICE}
         try:
-            # Its own session: a Ctrl-C in the terminal reaches the run (which then closes the log), not the writer.
-            self._proc = subprocess.Popen(args, pass_fds=(data_r, result_w, file.fileno()), env=env,
-                                          start_new_session=True, stdin=subprocess.DEVNULL)
+            if START == "fork":
+                self._pid = _fork_writer(fds, config, close_in_child=(data_w, result_r))
+            else:
+                self._pid = _exec_writer(fds, config)
         except OSError as err:
             raise LogError(f"{self.path}: cannot start the writer process ({err})") from None
         finally:
@@ -118,6 +170,13 @@ class McapRunWriter:
     def add_config(self, cfg) -> None:
         """The ScenarioConfig world steps are expanded with from now on (observations computed in the writer)."""
         self._queue.append(("config", cfg))
+
+    def add_rerun(self, spec: dict) -> None:
+        """Draw the world steps in a Rerun recording too (`logs.rerun_sink.RerunSink` spec), in the writer."""
+        self._queue.append(("rerun", spec))
+
+    def add_rerun_metrics(self, body: dict, wall_time_s: float) -> None:
+        self._queue.append(("rerun_metrics", body, wall_time_s))
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self._queue.append(("metadata", name, {k: str(v) for k, v in data.items()}))
@@ -171,7 +230,7 @@ class McapRunWriter:
         """Counters; `written` (messages in the file) is known once the writer has finished, at close."""
         return {"enqueued": self.enqueued, "written": self.written, "dropped": self.dropped,
                 "dropped_by_topic": dict(self.dropped_by_topic), "queue_high_water": self.queue_high_water,
-                "queue_max": self._queue_max}
+                "queue_max": self._queue_max, **({"rerun_error": self.rerun_error} if self.rerun_error else {})}
 
     def close(self, end_metadata: dict[str, str] | None = None) -> dict:
         """Drain the queue, write the end metadata, summary and footer; return the final stats."""
@@ -185,7 +244,7 @@ class McapRunWriter:
                                                                                 sort_keys=True)}))
         self._queue.append(_STOP)
         self._thread.join()
-        if self._proc is not None:
+        if self._pid is not None:
             self._finish_process()
         elif self._error is None:
             try:
@@ -200,13 +259,14 @@ class McapRunWriter:
         os.close(self._data_fd)          # EOF for the writer if the STOP never got through
         with os.fdopen(self._result_fd, "rb") as f:
             result = f.read()
-        rc = self._proc.wait()
+        rc = os.waitstatus_to_exitcode(os.waitpid(self._pid, 0)[1])
         try:
             report = json.loads(result.decode() or "{}")
         except ValueError:
             report = {}
         self.written = int(report.get("written", self.written))
-        if report.get("error") and self._error is None:
+        self.rerun_error = report.get("rerun_error")
+        if report.get("error"):          # the writer's own reason beats the broken pipe it left behind
             self._error = report["error"]
         if rc != 0 and self._error is None:
             self._error = f"writer process exited with status {rc}"

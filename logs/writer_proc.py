@@ -19,6 +19,7 @@ import struct
 import sys
 import time
 
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from logs.encode import CODECS, WorldExpander
@@ -26,6 +27,55 @@ from logs.schemas import METADATA_END, PROFILE
 
 _LIBRARY = "swarm-logs"
 _HEADER = struct.Struct("<I")
+_MESSAGE = struct.Struct("<BQHIQQ")       # MCAP Message record: opcode 0x05, length, channel, sequence, times
+_MESSAGE_OPCODE = 0x05
+
+
+class _FastWriter(Writer):
+    """mcap's Writer with a cheaper `add_message`: the same record, statistics, chunk time range and message
+    index as `Writer.add_message` (mcap 1.6), with the record packed in one struct call instead of six writes.
+    Falls back to the library's own method where its internals are not the ones expected."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._chunk_limit = getattr(self, "_Writer__chunk_size", None)
+        builder = getattr(self, "_Writer__chunk_builder", None)
+        stats = getattr(self, "_Writer__statistics", None)
+        self._fast = (builder is not None and stats is not None and self._chunk_limit is not None
+                      and hasattr(builder, "record_writer") and hasattr(builder.record_writer, "_buffer")
+                      and hasattr(builder, "message_indices") and hasattr(stats, "channel_message_counts"))
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
+        if not self._fast:
+            return super().add_message(channel_id, log_time, data, publish_time, sequence)
+        st = self._Writer__statistics
+        if st.message_count == 0:
+            st.message_start_time = log_time
+        elif log_time < st.message_start_time:
+            st.message_start_time = log_time
+        if log_time > st.message_end_time:
+            st.message_end_time = log_time
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        cb = self._Writer__chunk_builder
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        elif log_time < cb.message_start_time:
+            cb.message_start_time = log_time
+        if log_time > cb.message_end_time:
+            cb.message_end_time = log_time
+        index = cb.message_indices.get(channel_id)
+        if index is None:
+            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buf = cb.record_writer._buffer
+        index.records.append((log_time, buf.tell()))
+        cb.num_messages += 1
+        buf.write(_MESSAGE.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time, publish_time))
+        buf.write(data)
+        if buf.tell() > self._chunk_limit:
+            self._Writer__finalize_chunk()
+
+
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
 
 
@@ -34,7 +84,7 @@ class McapSink:
 
     def __init__(self, file, chunk_size: int = 512 * 1024, flush_interval_s: float = 1.0, compression: str = "zstd"):
         self._file = file
-        self._mcap = Writer(file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
+        self._mcap = _FastWriter(file, chunk_size=chunk_size, compression=_COMPRESSION[compression])
         self._mcap.start(profile=PROFILE, library=_LIBRARY)
         self._flush_interval_s = float(flush_interval_s)
         self._last_flush = time.monotonic()
@@ -42,6 +92,30 @@ class McapSink:
         self._channel_by_topic: dict[str, int] = {}
         self._world = WorldExpander(self._channel_by_topic.__getitem__)
         self.written = 0
+        self.rerun = None                 # a logs.rerun_sink.RerunSink, when the run draws one
+        self.rerun_error: str | None = None
+
+    def _open_rerun(self, spec: dict) -> None:
+        from logs.rerun_sink import RerunSink
+        self.rerun = RerunSink.from_spec(spec)
+
+    def _rerun_frame(self, item: tuple) -> None:
+        _, frame, t_ns, events, _, _, _, rewards = item
+        self.rerun.log_frame(frame, self._world.cfg, wall_time_s=t_ns * 1e-9, events=events,
+                             rewards=None if rewards is None else rewards.tolist())
+
+    def _rerun_call(self, fn, *args) -> None:
+        """A failing Rerun recording stops (and is reported at close); the MCAP log goes on."""
+        try:
+            fn(*args)
+        except Exception as err:  # noqa: BLE001
+            self.rerun_error = self.rerun_error or f"{type(err).__name__}: {err}"
+            self.rerun = None
+
+    def close_rerun(self) -> None:
+        if self.rerun is not None:
+            self._rerun_call(self.rerun.close)
+            self.rerun = None
 
     def handle_batch(self, batch: list) -> None:
         mcap = self._mcap
@@ -57,6 +131,13 @@ class McapSink:
                 for channel_id, log_ns, pub_ns, seq, data in self._world.expand(item):
                     add(channel_id, log_ns, data, pub_ns, seq)
                     n += 1
+                if self.rerun is not None:
+                    self._rerun_call(self._rerun_frame, item)
+            elif kind == "rerun_metrics":
+                if self.rerun is not None:
+                    self._rerun_call(self.rerun.log_metrics, item[1], item[2])
+            elif kind == "rerun":
+                self._rerun_call(self._open_rerun, item[1])
             elif kind == "schema":
                 got = mcap.register_schema(item[2], item[3], item[4])
                 assert got == item[1], f"schema id {got} != {item[1]}"
@@ -65,10 +146,12 @@ class McapSink:
                 assert got == item[1], f"channel id {got} != {item[1]}"
                 self._channel_by_topic[item[2]] = got
             elif kind == "config":
+                n += self._add_all(self._world.flush_observations())
                 self._world.cfg = item[1]
             elif kind == "metadata":
                 mcap.add_metadata(item[1], item[2])
             elif kind == "end_metadata":
+                n += self._add_all(self._world.flush_observations())
                 mcap.add_metadata(METADATA_END, {**item[1], "written": str(self.written + n)})
         self.written += n
         self._dirty = self._dirty or n > 0
@@ -79,11 +162,21 @@ class McapSink:
         if self._dirty and time.monotonic() - self._last_flush >= self._flush_interval_s:
             self.flush()
 
+    def _add_all(self, messages: list[tuple]) -> int:
+        add = self._mcap.add_message
+        for channel_id, log_ns, pub_ns, seq, data in messages:
+            add(channel_id, log_ns, data, pub_ns, seq)
+        return len(messages)
+
     def flush(self) -> None:
+        """Everything received goes into complete chunks (observations still waiting for their batch included)."""
+        self.written += self._add_all(self._world.flush_observations())
         self._mcap.flush()
         self._last_flush, self._dirty = time.monotonic(), False
 
     def finish(self) -> int:
+        self.written += self._add_all(self._world.flush_observations())
+        self.close_rerun()
         self._mcap.finish()
         self._file.close()
         return self.written
@@ -113,6 +206,11 @@ def _batches(fd: int, timeout_s: float, on_idle):
 def main(argv: list[str]) -> int:
     data_fd, result_fd, file_fd = (int(a) for a in argv[:3])
     config = json.loads(argv[3])
+    nice = int(config.pop("nice", 0))
+    try:                                 # the control loop comes first where CPUs are short
+        os.nice(nice)
+    except OSError:
+        pass
     result = os.fdopen(result_fd, "w")
     sink = None
     try:
@@ -123,10 +221,11 @@ def main(argv: list[str]) -> int:
             sink.handle_batch(batch[:-1] if stop else batch)
             if stop:
                 written = sink.finish()
-                result.write(json.dumps({"written": written}))
+                result.write(json.dumps({"written": written, "rerun_error": sink.rerun_error}))
                 result.close()
                 return 0
         sink.flush()                     # the run's process is gone: keep what came, as complete chunks
+        sink.close_rerun()
         return 0
     except Exception as err:  # noqa: BLE001 - reported to the run through RESULT_FD
         try:

@@ -18,6 +18,7 @@ import contextlib
 import io
 import json
 import os
+import resource
 import statistics
 import tempfile
 import time
@@ -25,6 +26,12 @@ from pathlib import Path
 
 TARGET_COST = 0.10
 SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 3
+
+
+def _children_cpu_s() -> float:
+    """CPU seconds of this process's finished children (the run log's writer process, once it has exited)."""
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: Path | None = None) -> dict:
@@ -37,9 +44,8 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
     from sim.evaluate import episode_worlds
     from swarm.commands.fly import start_sitl
 
-    log = None
+    log = sink = None
     if log_path is not None:
-        sink = None
         if rrd_path is not None:
             from logs.rerun_sink import RerunSink
             sink = RerunSink.create("bench", rrd_path=rrd_path, cfg=cfg)
@@ -48,7 +54,7 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
     sitl = start_sitl(cfg, None, seed, evader, lockstep=True,
                       world_factory=lambda k: episode_worlds(cfg, seed, k, 1, n_pursuers))
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
-    t0, cpu0 = time.perf_counter(), time.process_time()
+    t0, cpu0, child0 = time.perf_counter(), time.process_time(), _children_cpu_s()
     try:
         report = Bridge(cfg, pursuers, BridgeOptions(urls, arm=True, sync=True), log=log,
                         say=lambda s: None).fly(should_stop=lambda: sitl.over)
@@ -57,11 +63,11 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
         sitl.stop()
     stats = {"written": 0, "dropped": 0}
     if log is not None:
-        stats = log.close()
-        if log._rerun is not None:
-            log._rerun.close()
+        stats = log.close()               # the writer process has finished the file (and the recording)
+        if sink is not None:
+            sink.close()
     total_s, cpu_s = time.perf_counter() - t0, time.process_time() - cpu0
-    return {"fly_s": fly_s, "total_s": total_s, "cpu_s": cpu_s, "ticks": report.control.ticks, "written": stats["written"],
+    return {"fly_s": fly_s, "total_s": total_s, "cpu_s": cpu_s, "writer_cpu_s": _children_cpu_s() - child0, "ticks": report.control.ticks, "written": stats["written"],
             "dropped": stats["dropped"], "lost": dict(report.control.lost)}
 
 
@@ -91,6 +97,7 @@ def run_flight_log_cost(rounds: int = ROUNDS, seed: int = SEED, n_pursuers: int 
         result["conditions"][c] = {
             "median_wall_s": med, "median_fly_s": statistics.median(x["fly_s"] for x in xs),
             "median_cpu_s": statistics.median(x["cpu_s"] for x in xs),
+            "median_writer_cpu_s": statistics.median(x["writer_cpu_s"] for x in xs),
             "walls_s": [x["total_s"] for x in xs], "ticks": [x["ticks"] for x in xs],
             "messages_per_run": xs[0]["written"], "dropped": sum(x["dropped"] for x in xs),
             "cost": med / base - 1.0}
@@ -118,7 +125,8 @@ def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS)
     base = flight["conditions"]["off"]["median_wall_s"]
     for c, r in flight["conditions"].items():
         print(f"  {c:9s} median {r['median_wall_s']:.3f} s ({r['ticks'][0]} ticks, {r['messages_per_run']} "
-              f"messages logged, {r['dropped']} dropped, process CPU {r['median_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s")
+              f"messages logged, {r['dropped']} dropped, process CPU {r['median_cpu_s']:.3f} s, writer process CPU "
+              f"{r['median_writer_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s")
     print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time: "
           + ("meets" if flight["meets_target"] else "misses") + f" the {100 * TARGET_COST:.0f}% target"
           + ("" if flight["same_episode"] else " (note: the rounds did not fly the same number of ticks)"))
