@@ -85,8 +85,9 @@ def run_loss(args: argparse.Namespace) -> int:
             results.append(r)
             print(f"  loss {rate:4.0%} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
                   f"pursuers ({r.lost_pursuers} lost), {r.ticks} ticks ({r.missed_ticks} missed), "
-                  f"{r.dropped}/{r.frames} frames dropped, {r.step_timeouts} steps without every setpoint, "
-                  f"{r.wall_s:.1f} s" + (f"; {r.error}" if r.error else ""),
+                  f"{r.dropped}/{r.frames} frames dropped, "
+                  + (f"{r.step_timeouts} steps without every setpoint, " if args.lockstep else "")
+                  + f"{r.wall_s:.1f} s" + (f"; {r.error}" if r.error else ""),
                   flush=True)
     rows = summarise(results)
     print("\n| loss (each way) | episodes | captured | success | 95% CI | outcomes | frames dropped | errors |")
