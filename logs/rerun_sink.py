@@ -76,6 +76,7 @@ class RerunSink:
         self._styled_world = False
         self._prev: WorldFrame | None = None
         self._reward_names: list[str] = []
+        self._cols = _Columns()
 
     @classmethod
     def create(cls, run_name: str, *, rrd_path: str | Path | None = None, connect_url: str | None = None,
@@ -191,52 +192,59 @@ class RerunSink:
 
     def log_frame(self, frame: WorldFrame, cfg: ScenarioConfig, wall_time_s: float | None = None,
                   events: list[Event] | None = None, rewards: list[float] | None = None) -> None:
-        """One world instant. `events` default to those found against the previous frame."""
+        """One world instant. `events` default to those found against the previous frame.
+
+        The geometry goes to a column buffer (`_Columns`): one `send_columns` call per entity every
+        `COLUMN_FRAMES` frames or `COLUMN_FLUSH_S` seconds, instead of ~35 log calls per frame. Events and clears
+        are logged at once; Rerun orders everything by its timelines, so the picture is the same."""
         self.style_world(cfg)
         if events is None:
             events = events_between(self._prev, frame)
         self._prev = frame
         rec = self.rec
         self.set_time(frame.sim_time_s, wall_time_s, frame.step)
+        cols = self._cols
+        cols.at(frame.sim_time_s, wall_time_s, frame.step)
         if any(e.kind == "episode_start" for e in events):
             self._trails.clear()
             rec.log("world/events", rr.Clear(recursive=True))
-        rec.log("world/pa", rr.Points2D(positions=[frame.pa_center_m], radii=[frame.pa_radius_m]))
+        cols.add("world/pa", rr.Points2D, positions=frame.pa_center_m[None], radii=[frame.pa_radius_m])
         live = frame.nfz_present
-        rec.log("world/nfz", rr.Points2D(positions=frame.nfz_center_m[live], radii=frame.nfz_radius_m[live]))
+        cols.add("world/nfz", rr.Points2D, positions=frame.nfz_center_m[live], radii=frame.nfz_radius_m[live])
         ev = frame.evader
         if frame.alive[ev]:
-            rec.log("world/encircle", rr.LineStrips2D([_circle(frame.pos_m[ev], cfg.encircle_radius_m)]))
-        for a in np.flatnonzero(frame.present).tolist():
+            cols.add_strip("world/encircle", _circle(frame.pos_m[ev], cfg.encircle_radius_m))
+        present = np.flatnonzero(frame.present).tolist()
+        for a in present:
             self._log_agent(frame, cfg, a)
         for e in events:
             self._log_event(e)
         if rewards is not None:
-            for a in np.flatnonzero(frame.present).tolist():
-                name = "evader_0" if a == ev else f"pursuer_{a}"
-                rec.log(f"charts/reward/{name}", rr.Scalars(rewards[a]))
+            for a in present:
+                cols.add(f"charts/reward/{'evader_0' if a == ev else f'pursuer_{a}'}", rr.Scalars,
+                         scalars=[float(rewards[a])])
+        cols.frame_done(rec)
 
     def _log_agent(self, frame: WorldFrame, cfg: ScenarioConfig, a: int) -> None:
         is_evader = a == frame.evader
         self._style_agent(a, is_evader)
         base = f"world/uav/{a}"
-        rec = self.rec
         if not frame.alive[a]:
             if self._trails.pop(a, None) is not None:
-                rec.log(base, rr.Clear(recursive=True))
+                self.rec.log(base, rr.Clear(recursive=True))
             return
         pos, heading = frame.pos_m[a], float(frame.heading_rad[a])
         trail = self._trails.setdefault(a, deque(maxlen=self._trail_steps))
         if not trail or not np.array_equal(trail[-1], pos):
             trail.append(pos.copy())
-        direction = style.HEADING_LENGTH_M * np.array([math.cos(heading), math.sin(heading)])
-        rec.log(base, rr.Points2D(positions=[pos]))
-        rec.log(f"{base}/heading", rr.Arrows2D(origins=[pos], vectors=[direction]))
+        direction = style.HEADING_LENGTH_M * np.array([[math.cos(heading), math.sin(heading)]])
+        cols = self._cols
+        cols.add(base, rr.Points2D, positions=pos[None])
+        cols.add(f"{base}/heading", rr.Arrows2D, origins=pos[None], vectors=direction)
         if len(trail) > 1:
-            rec.log(f"{base}/trail", rr.LineStrips2D([np.asarray(trail)]))
+            cols.add_strip(f"{base}/trail", np.asarray(trail))
         if not is_evader:
-            rec.log(f"{base}/radar", rr.LineStrips2D([_fan(pos, heading, cfg.radar_range_m,
-                                                           cfg.radar_half_angle_rad)]))
+            cols.add_strip(f"{base}/radar", _fan(pos, heading, cfg.radar_range_m, cfg.radar_half_angle_rad))
 
     def _log_event(self, e: Event) -> None:
         level = {"lost": "WARN", "breached": "WARN"}.get(e.kind, "INFO")
@@ -270,8 +278,71 @@ class RerunSink:
         if self._moved:
             return
         rec = self.rec
+        self._cols.flush(rec)
         rec.flush()
         rec.disconnect()
+
+
+COLUMN_FRAMES = 32       # frames buffered per send_columns call ...
+COLUMN_FLUSH_S = 0.25    # ... or this many wall seconds, whichever comes first (a live viewer lags at most this)
+
+
+class _Columns:
+    """Per-step geometry buffered by entity, sent as columns: rows (one per frame the entity was logged in) of
+    one archetype's components, with their own sim_time / wall_time / step columns."""
+
+    def __init__(self):
+        self._t: tuple = (0.0, None, 0)
+        self._rows: dict[str, list] = {}     # path -> [archetype, times, {component: [row arrays]}, lengths]
+        self._frames = 0
+        self._last_flush = time.monotonic()
+
+    def at(self, sim_time_s: float, wall_time_s: float | None, step: int) -> None:
+        self._t = (float(sim_time_s), wall_time_s, int(step))
+
+    def add(self, path: str, archetype, **components) -> None:
+        entry = self._rows.get(path)
+        if entry is None:
+            entry = self._rows[path] = [archetype, [], {k: [] for k in components}, []]
+        entry[1].append(self._t)
+        n = None
+        for k, v in components.items():
+            v = np.asarray(v)
+            entry[2][k].append(v)
+            n = len(v) if n is None else n
+        entry[3].append(n)
+
+    def add_strip(self, path: str, points: np.ndarray) -> None:
+        """A row holding one line strip."""
+        entry = self._rows.get(path)
+        if entry is None:
+            entry = self._rows[path] = [rr.LineStrips2D, [], {"strips": []}, []]
+        entry[1].append(self._t)
+        entry[2]["strips"].append(np.asarray(points))
+        entry[3].append(1)
+
+    def frame_done(self, rec: rr.RecordingStream) -> None:
+        self._frames += 1
+        if self._frames >= COLUMN_FRAMES or time.monotonic() - self._last_flush >= COLUMN_FLUSH_S:
+            self.flush(rec)
+
+    def flush(self, rec: rr.RecordingStream) -> None:
+        for path, (archetype, times, components, lengths) in self._rows.items():
+            sim, wall, step = zip(*times)
+            indexes = [rr.TimeColumn("sim_time", duration=np.asarray(sim)),
+                       rr.TimeColumn("step", sequence=np.asarray(step, np.int64))]
+            if all(w is not None for w in wall):
+                indexes.append(rr.TimeColumn("wall_time", timestamp=np.asarray(wall, np.float64)))
+            if archetype is rr.LineStrips2D:
+                columns = archetype.columns(strips=components["strips"])
+            else:
+                columns = archetype.columns(**{k: np.concatenate(v) for k, v in components.items()})
+                if any(n != 1 for n in lengths):
+                    columns = columns.partition(lengths)
+            rec.send_columns(path, indexes=indexes, columns=columns)
+        self._rows.clear()
+        self._frames = 0
+        self._last_flush = time.monotonic()
 
 
 def _shade(a: int) -> tuple[int, int, int, int]:
