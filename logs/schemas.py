@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 
-LOG_SCHEMA_VERSION = 1
+LOG_SCHEMA_VERSION = 2
 PROFILE = "swarm"
 METADATA_RUN = "swarm.run"        # MCAP metadata record written at open
 METADATA_END = "swarm.run_end"    # written at a clean close; missing means the run was cut short
