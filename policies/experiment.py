@@ -176,7 +176,7 @@ def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict) -> st
         f"Measured {when} on {platform.machine()} ({_cpus()} CPU cores, shared), training seeds "
         f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {exp.evader}. "
         f"Evaluation: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
-        f"(counts pooled over seeds), 3-6 pursuers, scenario defaults otherwise. Capture = success; "
+        f"(counts pooled over seeds), 3-6 pursuers, 6 NFZs, the training scenario (its overrides, if any, are in the config below; reward weights do not change outcomes). Capture = success; "
         "defended = no breach (capture, time limit or the enemy lost).",
         "",
         "![training curves](fig19_success_vs_episodes.png) ![speed ratio](fig20_success_vs_speed_ratio.png)",
