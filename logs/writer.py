@@ -182,12 +182,15 @@ class McapRunWriter:
         self._queue.append(("metadata", name, {k: str(v) for k, v in data.items()}))
 
     # -- messages (dropped when the queue is full) ---------------------------------------------------
+    def _drop(self, channel_id: int) -> bool:
+        self.dropped += 1
+        self.dropped_by_topic[self._topics[channel_id - 1]] += 1
+        return False
+
     def _admit(self, channel_id: int) -> bool:
         n = len(self._queue)
         if n >= self._queue_max or self._error is not None or self._closed:
-            self.dropped += 1
-            self.dropped_by_topic[self._topics[channel_id - 1]] += 1
-            return False
+            return self._drop(channel_id)
         if n > self.queue_high_water:
             self.queue_high_water = n
         self.enqueued += 1
@@ -199,7 +202,7 @@ class McapRunWriter:
         queue = self._queue
         n = len(queue)
         if n >= self._queue_max or self._error is not None or self._closed:
-            return self._admit(channel_id)
+            return self._drop(channel_id)
         if n > self.queue_high_water:
             self.queue_high_water = n
         self.enqueued += 1

@@ -162,14 +162,23 @@ def test_the_forked_writer_holds_none_of_the_runs_descriptors(tmp_path):
     try:
         log = RunLog.open(tmp_path / "fds.mcap", {"command": "test"})
         pid = log._w._pid
-        held = []
-        for fd in os.listdir(f"/proc/{pid}/fd"):
-            try:
-                held.append(os.readlink(f"/proc/{pid}/fd/{fd}"))
-            except OSError:
-                pass
-        assert f"socket:[{inode}]" not in held
-        assert any(h.endswith("fds.mcap") for h in held)
+
+        def held():
+            out = []
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                try:
+                    out.append(os.readlink(f"/proc/{pid}/fd/{fd}"))
+                except OSError:
+                    pass
+            return out
+
+        deadline = time.monotonic() + 10               # the child closes what it inherited as it starts
+        while f"socket:[{inode}]" in held() and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert f"socket:[{inode}]" not in held()
+        assert any(h.endswith("fds.mcap") for h in held())
+        time.sleep(0.2)
+        assert f"socket:[{inode}]" not in held()
         log.close()
     finally:
         server.close()
