@@ -63,6 +63,7 @@ class RunLog:
         self._sent_cfg: ScenarioConfig | None = None
         self._mavlink: dict[tuple, int] = {}     # (sysid, direction) -> channel id
         self._rerun_in_writer = False
+        self._telemetry: dict[int, int] = {}     # sysid -> channel id
 
     @classmethod
     def open(cls, path: str | Path, metadata: dict[str, str], *, cfg: ScenarioConfig | None = None,
@@ -175,8 +176,10 @@ class RunLog:
 
     def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
         """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""
-        topic = S.telemetry_topic(sysid)
-        ch = self._channels.get(topic) or self._json_channel(topic, "swarm.Telemetry", {"sysid": str(int(sysid))})
+        ch = self._telemetry.get(sysid)
+        if ch is None:
+            ch = self._telemetry[sysid] = self._json_channel(S.telemetry_topic(sysid), "swarm.Telemetry",
+                                                             {"sysid": str(int(sysid))})
         body = {"sysid": int(sysid), "time_s": float(time_s), "msg_type": msg_type, "fields": fields}
         return self._w.write_encoded(ch, time.time_ns() if t_ns is None else t_ns, "json", body)
 

@@ -26,6 +26,7 @@ the sink expands into its messages (`logs.encode.WorldExpander`).
 from __future__ import annotations
 
 import collections
+import gc
 import json
 import os
 import pickle
@@ -59,6 +60,7 @@ def _fork_writer(fds: tuple[int, int, int], config: dict, close_in_child: tuple[
         return pid
     rc = 1
     try:
+        gc.freeze()                      # the run's objects stay out of the child's collections (and uncopied)
         os.setsid()                      # no terminal signals: the run closes the log on Ctrl-C
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         for fd in close_in_child:

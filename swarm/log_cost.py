@@ -25,7 +25,7 @@ import time
 from pathlib import Path
 
 TARGET_COST = 0.10
-SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 3
+SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 5
 
 
 def _children_cpu_s() -> float:
