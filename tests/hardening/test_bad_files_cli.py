@@ -158,16 +158,11 @@ def test_missing_log_and_directory_are_refused_clearly(tmp_path, capsys):
 
 
 def test_the_real_entry_point_prints_no_traceback(tmp_path):
+    """One run of the installed entry point (the cases above run in-process): a checkpoint with a valid-looking
+    header over garbage."""
     bad = tmp_path / "bad.pt"
     bad.write_bytes(ckpt.MAGIC + b"0" * 64 + b"\n" + os.urandom(100))
-    toml = tmp_path / "bad.toml"
-    toml.write_text("n_nfz = \n")
-    log = tmp_path / "bad.mcap"
-    log.write_bytes(os.urandom(300))
-    for argv in (["eval", "--episodes", "1", "--no-log", "--pursuers", str(bad)],
-                 ["eval", "--episodes", "1", "--no-log", "--scenario", str(toml)],
-                 ["replay", str(log)]):
-        proc = subprocess.run([sys.executable, "-m", "swarm.cli", *argv], capture_output=True, text=True,
-                              timeout=60)
-        assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
-        assert proc.stderr.startswith(f"swarm {argv[0]}: error: ")
+    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "eval", "--episodes", "1", "--no-log", "--pursuers",
+                           str(bad)], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
+    assert proc.stderr.startswith("swarm eval: error: ") and len(proc.stderr.strip().splitlines()) == 1

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import os
 import stat
-import subprocess
-import sys
 
 from swarm.cli import main
 from swarm.signing import load_key_file
@@ -51,15 +49,15 @@ def test_non_loopback_bind_needs_a_key_or_insecure_bind(capsys):
     assert "--insecure-bind" in err and "--signing-key" in err
 
 
-def test_insecure_bind_warns_and_a_signed_sitl_says_so(tmp_path):
+def test_insecure_bind_warns_and_a_signed_sitl_says_so(tmp_path, capsys):
     scenario = tmp_path / "short.toml"
     scenario.write_text("time_limit_s = 5.0\nn_nfz = 1\n")
-    common = [sys.executable, "-m", "swarm.cli", "sitl", "--scenario", str(scenario), "--base-port", "0",
-              "--episodes", "1", "--enemy-delay", "0", "--speedup", "100", "--n-pursuers", "3", "--no-log"]
-    proc = subprocess.run(common + ["--bind", "0.0.0.0", "--insecure-bind"],
-                          capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert "WARNING" in proc.stderr and "without signing" in proc.stderr
-    proc = subprocess.run(common + ["--signing-passphrase", "pass"], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
-    assert "signing on" in proc.stdout and "WARNING" not in proc.stderr
+    common = ["sitl", "--scenario", str(scenario), "--base-port", "0", "--episodes", "1", "--enemy-delay", "0",
+              "--speedup", "100", "--n-pursuers", "3", "--no-log"]
+    assert main(common + ["--bind", "0.0.0.0", "--insecure-bind"]) == 0
+    captured = capsys.readouterr()
+    assert "WARNING" in captured.err and "without signing" in captured.err
+    assert "1 episodes" in captured.out
+    assert main(common + ["--signing-passphrase", "pass"]) == 0
+    captured = capsys.readouterr()
+    assert "signing on" in captured.out and "WARNING" not in captured.err
