@@ -6,10 +6,12 @@ neither `bridge/` nor `sim.sitl`). It flies the episode `swarm demo` flies, the 
 the pursuers in a thread of this process, the bridge flying the scripted pursuers over loopback TCP, the run
 logged by a `RunLog` as `swarm demo` logs it (raw MAVLink both ways, setpoints, link events, world, observations,
 actions). A lockstep run is compute-bound: the SITL steps as soon as every setpoint is in, so the wall time is
-the work of the SITL, the bridge and the policy, and logging shows up in it in full (the writer thread shares
-the process and its GIL). Rounds alternate without and with logging (same seed, same episode, same ticks).
+the work of the SITL, the bridge and the policy, and logging shows up in it: the calls and the feeder thread in
+this process (under its GIL), the writer process wherever no core is idle for it. Rounds alternate without and with logging (same seed, same episode, same ticks).
 Reported per condition: the median wall time from the bridge's first connection to the file being complete
-(`RunLog.close` included), and the cost = with / without - 1 (target at most 10%).
+(`RunLog.close` included: the writer process has finished the file and any Rerun recording), the cost = with /
+without - 1 (target at most 10%), the same cost as the median of each round's ratio to the no-log run flown just
+before it (less sensitive to other jobs on a shared machine), this process's CPU and the writer process's CPU.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import time
 from pathlib import Path
 
 TARGET_COST = 0.10
-SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 5
+SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 7
 
 
 def _children_cpu_s() -> float:
@@ -100,7 +102,9 @@ def run_flight_log_cost(rounds: int = ROUNDS, seed: int = SEED, n_pursuers: int 
             "median_writer_cpu_s": statistics.median(x["writer_cpu_s"] for x in xs),
             "walls_s": [x["total_s"] for x in xs], "ticks": [x["ticks"] for x in xs],
             "messages_per_run": xs[0]["written"], "dropped": sum(x["dropped"] for x in xs),
-            "cost": med / base - 1.0}
+            "cost": med / base - 1.0,
+            # per round against the no-log run just before it (same moment, same load): robust to a shared machine
+            "cost_paired": statistics.median(x["total_s"] / o["total_s"] for x, o in zip(xs, runs["off"])) - 1.0}
     result["cost"] = result["conditions"]["mcap"]["cost"]
     result["meets_target"] = result["cost"] <= TARGET_COST
     result["same_episode"] = len({x["ticks"] for xs in runs.values() for x in xs}) == 1
@@ -126,7 +130,8 @@ def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS)
     for c, r in flight["conditions"].items():
         print(f"  {c:9s} median {r['median_wall_s']:.3f} s ({r['ticks'][0]} ticks, {r['messages_per_run']} "
               f"messages logged, {r['dropped']} dropped, process CPU {r['median_cpu_s']:.3f} s, writer process CPU "
-              f"{r['median_writer_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s")
+              f"{r['median_writer_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s "
+              f"(paired by round: {100 * r['cost_paired']:+.1f}%)")
     print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time: "
           + ("meets" if flight["meets_target"] else "misses") + f" the {100 * TARGET_COST:.0f}% target"
           + ("" if flight["same_episode"] else " (note: the rounds did not fly the same number of ticks)"))

@@ -11,6 +11,8 @@ def test_flight_log_cost_flies_the_same_episode_with_and_without_logging():
     assert off["messages_per_run"] == 0 and on["messages_per_run"] > 20 * on["ticks"][0] and on["dropped"] == 0
     assert off["median_wall_s"] > 0 and on["cost"] == on["median_wall_s"] / off["median_wall_s"] - 1
     assert result["meets_target"] == (result["cost"] <= 0.10)
+    assert on["median_writer_cpu_s"] > 0 and off["median_writer_cpu_s"] == 0
+    assert on["cost_paired"] == on["walls_s"][0] / off["walls_s"][0] - 1     # one round: the same ratio
 
 
 def test_the_logged_flight_is_a_complete_run_log(tmp_path):
@@ -22,3 +24,16 @@ def test_the_logged_flight_is_a_complete_run_log(tmp_path):
     assert not log.cut_short and log.message_counts["/world/state"] == run["ticks"]
     assert log.message_counts["/mavlink/1/from_vehicle"] > 5 * run["ticks"]
     assert log.message_counts["/control/setpoints"] == 2 * run["ticks"] and "swarm.bridge" in log.records
+
+
+def test_a_flight_with_a_recording_has_both_complete_when_the_log_closes(tmp_path, rr_env):
+    """The Rerun picture is drawn by the log's writer process: the .rrd is complete once RunLog.close returns."""
+    from logs.reader import open_run
+    from logs.rerun_tools import verify_rrd
+    from sim.config import ScenarioConfig
+
+    run = fly_once(ScenarioConfig(time_limit_s=4.0), 7, 2, tmp_path / "run.mcap", tmp_path / "run.rrd")
+    assert run["writer_cpu_s"] > 0 and run["dropped"] == 0
+    assert open_run(tmp_path / "run.mcap").message_counts["/world/state"] == run["ticks"]
+    ok, text = verify_rrd(tmp_path / "run.rrd", rr_env)
+    assert ok, text
