@@ -99,7 +99,7 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
         log(f"  scripted ratio {ratio}: capture {rep.success}, defended {rep.defended}")
     _plot_curves(curves, out_dir / "fig19_success_vs_episodes.png")
     _plot_ratios(rates, baseline, exp.speed_ratios, out_dir / "fig20_success_vs_speed_ratio.png")
-    table = _table(exp, rates, baseline, wall)
+    table = _table(exp, rates, baseline, wall, scenario)
     path = out_dir / "EXPERIMENT_PAPER.md"
     path.write_text(table)
     return path
@@ -168,7 +168,7 @@ def _plot_ratios(rates: dict, baseline: dict, ratios: tuple, path: Path) -> None
     plt.close(fig)
 
 
-def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict) -> str:
+def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict, scenario) -> str:
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# The paper's comparison on our world (`swarm experiment paper`)",
@@ -176,7 +176,8 @@ def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict) -> st
         f"Measured {when} on {platform.machine()} ({_cpus()} CPU cores, shared), training seeds "
         f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {exp.evader}. "
         f"Evaluation: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
-        f"(counts pooled over seeds), 3-6 pursuers, 6 NFZs, the training scenario (its overrides, if any, are in the config below; reward weights do not change outcomes). Capture = success; "
+        f"(counts pooled over seeds), 3-6 pursuers, {scenario.n_nfz} NFZs, the training scenario (its overrides, "
+        "if any, are in the config below; reward weights do not change outcomes). Capture = success; "
         "defended = no breach (capture, time limit or the enemy lost).",
         "",
         "![training curves](fig19_success_vs_episodes.png) ![speed ratio](fig20_success_vs_speed_ratio.png)",
