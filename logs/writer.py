@@ -2,8 +2,8 @@
 
 The caller's side is cheap and never waits: each call appends one tuple of plain data (ready bytes, a JSON body,
 a log line's fields, or a world step's copied rows) to a bounded in-process queue. A feeder thread pickles what
-has queued (a few milliseconds' worth at a time) and writes it to a pipe; a separate writer process
-(`python -m logs.writer_proc`) turns it into JSON, Foxglove protobuf and MCAP records, compresses the chunks
+has queued (every 20 ms) and writes it to a pipe; a separate writer process (forked from the run at open, or
+`python -m logs.writer_proc`) turns it into JSON, Foxglove protobuf and MCAP records, compresses the chunks
 (zstd) and writes the file. So the serialisation and compression run on another interpreter, not under the
 control loop's GIL.
 
