@@ -23,9 +23,9 @@ class EvoConfig:
     tournament_size: int = 3           # not in the paper
     stable_mutation: bool = True       # GM-TD3: eq. 11-12; False gives plain Gaussian mutation (GA-TD3)
     mutation_sigma: float = 0.01       # not in the paper: x ~ N(0, sigma) of the plain Gaussian mutation
-    stable_mutation_sigma: float = 0.01  # not in the paper: x ~ N(0, sigma) of eq. 12
+    stable_mutation_sigma: float = 0.02  # not in the paper: RMS action change (tanh units) of a stable mutation
     sensitivity_samples: int = 256     # not in the paper: N_M
-    sensitivity_floor: float = 0.01    # not in the paper: s is clipped below at this (guard for s near 0)
+    sensitivity_floor: float = 0.25    # not in the paper: the mean-normalised s is clipped below at this
     memory_capacity: int = 2048        # not in the paper: states per genetic memory
     mmd: bool = True                   # GM-TD3: the bottom half is trained on Q + beta MMD^2 (eq. 10)
     mmd_beta: float = 0.1              # not in the paper: beta (the Q term is scaled by 1/mean|Q|, see trainer)
@@ -35,22 +35,46 @@ class EvoConfig:
 
 
 def sensitivity(flat: torch.Tensor, states: torch.Tensor, layout: ActorLayout, floor: float) -> torch.Tensor:
-    """Eq. 11 per individual: s = sqrt(sum_k (mean_i d mu(s_i)_k / d theta)^2), clipped below at `floor`.
+    """Eq. 11 per individual, normalised: flat [K, P], states [K, N, obs_dim] -> [K, P].
 
-    flat [K, P], states [K, N, obs_dim] -> [K, P]. The mean over the N_M states (the paper sums) keeps the
-    scale independent of the batch size."""
+    s = sqrt(sum_k (mean_i d mu(s_i)_k / d theta)^2), then divided by its mean over the weights and clipped
+    below at `floor`. The mean over the N_M states (the paper sums) makes s independent of the batch size; the
+    division by its mean over weights makes `x / s` as large as a plain Gaussian step on average, so weights with
+    an above-average effect on the actions move less and those with little effect move more, by at most 1/floor.
+    Raw sensitivities are tiny (median about 1e-5 at initialisation), so an absolute floor would make nearly every
+    step 1/floor times the Gaussian one. An individual whose actions do not depend on any weight (saturated
+    tanh) gets s = 1: a plain Gaussian step."""
     theta = flat.detach().clone().requires_grad_(True)
     actions = stacked_actor_forward(theta, states, layout)          # [K, N, A]
     total = torch.zeros_like(theta)
     for k in range(actions.shape[-1]):
         (grad,) = torch.autograd.grad(actions[..., k].mean(-1).sum(), theta, retain_graph=True)
         total += grad.pow(2)
-    return total.sqrt().clamp_min(floor)
+    raw = total.sqrt()
+    scale = raw.mean(dim=1, keepdim=True)
+    rel = torch.where(scale > 0, raw / scale.clamp_min(torch.finfo(raw.dtype).tiny), torch.ones_like(raw))
+    return rel.clamp_min(floor)
 
 
 def stable_mutate(flat: torch.Tensor, sens: torch.Tensor, sigma: float, generator: torch.Generator) -> torch.Tensor:
     """Eq. 12: theta + x / s, x ~ N(0, sigma). flat, sens [K, P]."""
     return flat + torch.randn(flat.shape, generator=generator) * sigma / sens
+
+
+def scale_step(flat: torch.Tensor, mutated: torch.Tensor, states: torch.Tensor, layout: ActorLayout,
+               action_rms: float) -> torch.Tensor:
+    """Rescale each individual's step `mutated - flat` [K, P] so that its actions on `states` [K, N, obs_dim] move
+    by `action_rms` (root mean square, tanh units), to first order. Not in the paper: eq. 12 gives the direction
+    and the relative size per weight; this one scalar per child keeps the change of behaviour fixed."""
+    with torch.no_grad():
+        step = mutated - flat
+        base = stacked_actor_forward(flat, states, layout)
+        for _ in range(3):  # the actions are piecewise smooth in theta: re-measure at the rescaled step
+            change = stacked_actor_forward(flat + step, states, layout) - base
+            rms = change.pow(2).mean(dim=(1, 2)).sqrt()
+            factor = torch.where(rms > 0, action_rms / rms.clamp_min(1e-12), torch.ones_like(rms))
+            step = step * factor[:, None]
+        return flat + step
 
 
 def gaussian_mutate(flat: torch.Tensor, sigma: float, generator: torch.Generator) -> torch.Tensor:
@@ -95,8 +119,10 @@ def evolve(pop: torch.Tensor, fitness: np.ndarray, cfg: EvoConfig, layout: Actor
         if cfg.stable_mutation:
             states = np.stack([_memory_states(memory, first_parent[r], rng, cfg.sensitivity_samples, layout)
                                for r in rows])
-            sens = sensitivity(new[idx], torch.from_numpy(states), layout, cfg.sensitivity_floor)
-            new[idx] = stable_mutate(new[idx], sens, cfg.stable_mutation_sigma, generator)
+            states_t = torch.from_numpy(states)
+            sens = sensitivity(new[idx], states_t, layout, cfg.sensitivity_floor)
+            mutated = stable_mutate(new[idx], sens, 1.0, generator)
+            new[idx] = scale_step(new[idx], mutated, states_t, layout, cfg.stable_mutation_sigma)
         else:
             new[idx] = gaussian_mutate(new[idx], cfg.mutation_sigma, generator)
     snapshot = GeneticMemory(1, 1, 1)

@@ -34,23 +34,38 @@ def test_sensitivity_is_the_norm_of_the_mean_action_gradient():
         actor.zero_grad()
         actor(states[0])[:, k].mean().backward()
         grads.append(torch.cat([p.grad.flatten() for p in actor.parameters()]))
-    assert torch.allclose(s[0], torch.sqrt(grads[0] ** 2 + grads[1] ** 2), atol=1e-7)
+    raw = torch.sqrt(grads[0] ** 2 + grads[1] ** 2)
+    assert torch.allclose(s[0], raw / raw.mean(), atol=1e-5)
+    assert abs(float(s.mean()) - 1.0) < 1e-5
     # The mean over states makes it independent of the batch size.
-    assert torch.allclose(sensitivity(pop, states.repeat(1, 3, 1), LAYOUT, 0.0), s, atol=1e-7)
+    assert torch.allclose(sensitivity(pop, states.repeat(1, 3, 1), LAYOUT, 0.0), s, atol=1e-5)
 
 
 def test_a_weight_with_a_large_effect_moves_less():
     pop = population(1)
-    s = sensitivity(pop, torch.randn(1, 64, 4), LAYOUT, floor=1e-3)
+    s = sensitivity(pop, torch.randn(1, 64, 4), LAYOUT, floor=0.1)
     g = torch.Generator().manual_seed(5)
     delta = stable_mutate(pop, s, 0.01, g) - pop
     x = torch.randn(pop.shape, generator=torch.Generator().manual_seed(5)) * 0.01
     assert torch.allclose(delta * s, x, atol=1e-6)            # theta += x / s
-    hi, lo = int(s[0].argmax()), int(torch.where(s[0] > 1e-3, s[0], torch.inf).argmin())
-    assert s[0, hi] > 10 * s[0, lo]
+    hi, lo = int(s[0].argmax()), int(s[0].argmin())
+    assert s[0, hi] > 10 * s[0, lo] and float(s.min()) >= 0.1 - 1e-7
     assert abs(delta[0, hi] / x[0, hi]) < abs(delta[0, lo] / x[0, lo])
-    # The floor guards s near zero.
-    assert abs(float(sensitivity(torch.zeros_like(pop), torch.randn(1, 8, 4), LAYOUT, floor=0.05).min()) - 0.05) < 1e-7
+    # Actions that depend on no weight (all-zero network: ReLUs dead) fall back to a plain Gaussian step.
+    saturated = torch.zeros_like(pop)
+    saturated[0, LAYOUT.slices()[-1][1]] = 100.0                  # tanh(100): no weight moves the actions
+    assert torch.equal(sensitivity(saturated, torch.randn(1, 8, 4), LAYOUT, floor=0.05), torch.ones_like(pop))
+
+
+def test_stable_mutation_step_is_scaled_to_the_action_change():
+    from policies.evolution import scale_step
+    pop = population(2, seed=4)
+    states = torch.randn(2, 256, 4)
+    s = sensitivity(pop, states, LAYOUT, floor=0.25)
+    mutated = scale_step(pop, stable_mutate(pop, s, 1.0, torch.Generator().manual_seed(0)), states, LAYOUT, 0.01)
+    change = stacked_actor_forward(mutated, states, LAYOUT) - stacked_actor_forward(pop, states, LAYOUT)
+    rms = change.pow(2).mean(dim=(1, 2)).sqrt()
+    assert ((rms > 0.007) & (rms < 0.015)).all()             # piecewise-linear actions: near, not exact
 
 
 def test_crossover_takes_each_neuron_from_one_parent():
