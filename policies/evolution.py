@@ -2,7 +2,9 @@
 
 Selection by rank, the elite kept unchanged, neuron-wise uniform crossover, and two mutation operators:
 plain Gaussian (`theta += x`) and the stable mutation of the paper (eq. 11-12): the sensitivity of the actions
-to every weight over N_M states from the individual's genetic memory, `theta += x / s`.
+to every weight over N_M states from the individual's genetic memory, `theta += x / s`, with s normalised by its
+mean over the weights and the step rescaled so the child's actions on those states move by a fixed RMS
+(`scale_step`; both not in the paper, measured necessary: see `sensitivity`).
 """
 
 from __future__ import annotations
