@@ -58,6 +58,13 @@ class Link:
             raise LinkError(f"{url}: cannot open ({err})") from None
         return cls(url, mavfile=conn)
 
+    def enable_signing(self, key: bytes, link_id: int) -> None:
+        """Sign every frame sent from now on; count unsigned frames received, refuse wrongly signed ones
+        (`bridge.signing`)."""
+        from bridge.signing import SigningCodec
+
+        self.codec = SigningCodec(key, link_id, self.counters)
+
     def fileno(self) -> int:
         return self._sock.fileno() if self._sock is not None else self._mavfile.fd
 

@@ -43,6 +43,7 @@ class BridgeOptions:
     enemy_stale_s: float = 2.0
     enemy_icao: int | None = None
     record: bool = False
+    signing_key: bytes | None = field(default=None, repr=False)   # MAVLink 2 signing (bridge.signing); never logged
 
 
 BRIDGE_METADATA = "swarm.bridge"     # MCAP metadata record: how the bridge flew (what a replay needs)
@@ -51,7 +52,8 @@ BRIDGE_METADATA = "swarm.bridge"     # MCAP metadata record: how the bridge flew
 def bridge_record(options: BridgeOptions, sysids: list[int | None], period_s: float) -> dict[str, str]:
     """The `swarm.bridge` record: the options, the control period and each slot's system id (slot order is
     link order), so `bridge.replay_check` can fly the same bridge on the recorded frames."""
-    opts = {k: (v.value if isinstance(v, SetpointMode) else v) for k, v in asdict(options).items()}
+    opts = {k: (v.value if isinstance(v, SetpointMode) else v) for k, v in asdict(options).items()
+            if k != "signing_key"}               # the secret stays out of the log
     return {"options": json.dumps(opts, sort_keys=True), "period_s": repr(float(period_s)),
             "sysids": json.dumps([None if s is None else int(s) for s in sysids]), "dialect": DIALECT}
 
@@ -99,6 +101,8 @@ class Bridge:
         try:
             for url in self.opt.urls:
                 links.append(Link.open(url, self.opt.connect_timeout_s))
+                if self.opt.signing_key is not None:
+                    links[-1].enable_signing(self.opt.signing_key, link_id=len(links) - 1)
         except BridgeError:
             for link in links:
                 link.close()
@@ -114,6 +118,11 @@ class Bridge:
         if self.log is not None:
             self.log.log_metadata(BRIDGE_METADATA, bridge_record(opt, [v.sysid for v in link.vehicles],
                                                                  self.period_s))
+        if opt.signing_key is not None:
+            unsigned = [v.name for v, lk in zip(link.vehicles, link.links) if lk.counters["unsigned_rx"]]
+            if unsigned:
+                say(f"warning: MAVLink 2 signing is on but {', '.join(unsigned)} send(s) unsigned telemetry: the "
+                    f"vehicle does not hold the key (it will refuse our signed commands) or someone else is talking")
         try:
             setup.identify_all(link)
         finally:

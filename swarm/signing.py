@@ -99,8 +99,9 @@ def add_signing_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("MAVLink 2 signing")
     x = g.add_mutually_exclusive_group()
     x.add_argument("--signing-key", metavar="FILE",
-                   help="32-byte secret key file (mode 0600; make one with `swarm key new FILE`): sign every frame "
-                        "and accept only correctly signed, fresh ones")
+                   help="32-byte secret key file (mode 0600; make one with `swarm key new FILE`): sign every frame; "
+                        "a signed SITL accepts only correctly signed, fresh frames, the bridge refuses wrongly "
+                        "signed telemetry and warns about unsigned telemetry")
     x.add_argument("--signing-passphrase", metavar="TEXT",
                    help="derive the key from a passphrase (SHA-256, as MAVProxy's `signing key TEXT`); visible in "
                         "the process list, so prefer --signing-key")

@@ -43,6 +43,8 @@ def register(subparsers) -> None:
     g.add_argument("--px4", action="store_true", help="the SITL announces PX4 (OFFBOARD) instead of ArduPilot")
     add_scenario_args(p)
     add_log_args(p)
+    from swarm.signing import add_signing_args
+    add_signing_args(p)
     p.set_defaults(func=run)
 
 
@@ -64,13 +66,14 @@ class SitlRun:
 
 
 def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, px4: bool = False,
-               world_factory=None) -> SitlRun:
+               world_factory=None, signing_key: bytes | None = None) -> SitlRun:
     from sim.sitl.modes import Flavor
     from sim.sitl.server import Sitl, SitlError, SitlOptions
     from swarm.errors import UserError
 
     options = SitlOptions(n_pursuers=n_pursuers or 3, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
-                          if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT)
+                          if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT,
+                          signing_key=signing_key)
     run = SitlRun(None, None)
 
     def ended(episode) -> None:
@@ -131,12 +134,18 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = scenario_from_args(args)
     spec = args.policy or default_spec("pursuers")
+    from swarm.signing import key_from_args
+    key = key_from_args(args)
+    if key is not None:
+        from swarm.signing import fingerprint
+        print(f"swarm fly: MAVLink 2 signing on (key fingerprint {fingerprint(key)})")
     policy = load(spec, cfg, "pursuers")
     sitl = None
     if args.sitl is not None:
         if not 1 <= args.sitl <= cfg.n_pursuers_max:
             raise UserError(f"--sitl {args.sitl}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
-        sitl = start_sitl(cfg, args.sitl, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4)
+        sitl = start_sitl(cfg, args.sitl, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4,
+                          signing_key=key)
         urls = [e["tcp"] for e in sitl.sitl.endpoints]
         print(f"swarm fly: SITL with {args.sitl} vehicle(s) ({'PX4' if args.px4 else 'ArduPilot'}, "
               f"{'lockstep' if args.lockstep else 'real time'}, seed {args.seed})")
@@ -144,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         urls = args.connect
     log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}",
                                checkpoint=checkpoint_of(spec))
-    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep,
+    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep, signing_key=key,
                             rate_hz=args.rate, connect_timeout_s=args.connect_timeout, alt_m=args.alt,
                             duration_s=args.duration)
     status = "failed"
