@@ -89,20 +89,11 @@ def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, p
 
 
 def load(spec: str, cfg, side: str):
-    from policies.loader import PolicySpecError, load_policy
-    from swarm.errors import UserError
+    """The policy SPEC names; a bad checkpoint (missing, truncated, tampered, contents that do not fit an actor, an
+    incompatible spec) is a one-line user error (`swarm.common.load_policy_arg`)."""
+    from swarm.common import load_policy_arg
 
-    try:
-        return load_policy(spec, cfg, side)
-    except (PolicySpecError, ValueError) as err:   # CheckpointError (incompatible spec) is a ValueError
-        raise UserError(str(err)) from None
-
-
-def checkpoint_of(spec: str) -> str:
-    """The file a pursuers SPEC names (`pretrained` is the shipped checkpoint), for the run's sha256."""
-    from policies.loader import PRETRAINED
-
-    return str(PRETRAINED["pursuers"]) if spec == "pretrained" else spec
+    return load_policy_arg(spec, cfg, side)
 
 
 def fly_bridge(cfg, policy, options, log, should_stop=None, say=print):

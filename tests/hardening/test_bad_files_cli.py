@@ -1,7 +1,7 @@
 """User mistakes in files, through the command line: a clear one-line error and exit code 2, never a traceback.
 
 Scenario TOML (`swarm eval --scenario`, `swarm sitl --scenario`), policy checkpoints (`swarm eval --pursuers`,
-`swarm sitl --evader`) and run logs (`swarm replay`)."""
+`swarm sitl --evader`, `swarm fly --policy`, `swarm demo --pursuers`) and run logs (`swarm replay`)."""
 
 from __future__ import annotations
 
@@ -129,7 +129,9 @@ def test_bad_checkpoints_are_refused_clearly_and_run_no_code(tmp_path, capsys):
     paths, marker = bad_checkpoints(tmp_path)
     for name, path in paths.items():
         for argv in (EVAL + ["--pursuers", str(path)],
-                     ["sitl", "--base-port", "0", "--no-log", "--evader", str(path)]):
+                     ["sitl", "--base-port", "0", "--no-log", "--evader", str(path)],
+                     ["fly", "--sitl", "3", "--no-log", "--policy", str(path)],
+                     ["demo", "--no-log", "--pursuers", str(path)]):
             rc, err = rc_and_err(capsys, argv)
             assert rc == 2 and str(path) in err, (name, argv[0], err)
             assert len(err.strip().splitlines()) == 1, (name, err)
