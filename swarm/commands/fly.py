@@ -96,6 +96,13 @@ def load(spec: str, cfg, side: str):
     return load_policy_arg(spec, cfg, side)
 
 
+def checkpoint_of(spec: str) -> str:
+    """The file a pursuers SPEC names (`pretrained` is the shipped checkpoint), for the run's sha256."""
+    from policies.loader import PRETRAINED
+
+    return str(PRETRAINED["pursuers"]) if spec == "pretrained" else spec
+
+
 def fly_bridge(cfg, policy, options, log, should_stop=None, say=print):
     """Bridge.fly with BridgeError shown as a user-facing error (no traceback)."""
     from bridge.errors import BridgeError
