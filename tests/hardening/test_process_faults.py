@@ -172,6 +172,7 @@ def _scripted_pursuers():
 
 def test_bridge_flies_on_when_the_link_turns_lossy_delaying_and_reordering(serve, cfg):
     from bridge.session import Bridge, BridgeOptions
+    from bridge.setpoints import SetpointMode     # acceleration: right at any speedup (velocity is not)
 
     sitl = serve(n_pursuers=3, speedup=SPEEDUP, seed=4)
     with FaultProxy([e["tcp"] for e in sitl.endpoints], seed=5) as proxy:
@@ -183,7 +184,8 @@ def test_bridge_flies_on_when_the_link_turns_lossy_delaying_and_reordering(serve
                 proxy.set_faults(LinkFaults(loss=0.2, delay_s=0.01, jitter_s=0.02))
 
         bridge = Bridge(cfg, _scripted_pursuers(), BridgeOptions(proxy.urls, arm=True, rate_hz=RATE_HZ,
-                                                                 duration_s=6.0, connect_timeout_s=10.0), say=say)
+                                                                 mode=SetpointMode.ACCELERATION, duration_s=6.0,
+                                                                 connect_timeout_s=10.0), say=say)
         report = bridge.fly()
     c = report.control
     assert c.ended == "duration reached" and not c.lost, (c.ended, c.lost, lines)
