@@ -1,7 +1,7 @@
 """A tiny `swarm experiment paper` writes its plots and table."""
 
 from policies.experiment import ExperimentConfig, run_experiment
-from test_train import TINY
+from tests.policies.test_train import TINY
 
 
 def test_tiny_experiment_writes_plots_and_table(tmp_path):
