@@ -82,8 +82,11 @@ def _rtl(v, p, link, now_us: int) -> int:
 
 
 def _set_message_interval(v, p, link, now_us: int) -> int:
+    # Judge the values as sent: -1.5 is out of range (below -1), not -1 after truncation; ids are whole numbers.
+    if p[0] != int(p[0]) or p[1] != int(p[1]) or p[1] < -1:
+        return M.MAV_RESULT_DENIED
     msg_id, interval_us = int(p[0]), int(p[1])
-    if msg_id not in telemetry.STREAMABLE or interval_us < -1:
+    if msg_id not in telemetry.STREAMABLE:
         return M.MAV_RESULT_DENIED
     link.streams.set_interval(msg_id, interval_us)
     return M.MAV_RESULT_ACCEPTED
