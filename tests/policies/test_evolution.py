@@ -43,11 +43,14 @@ def test_sensitivity_is_the_norm_of_the_mean_action_gradient():
 
 def test_a_weight_with_a_large_effect_moves_less():
     pop = population(1)
-    s = sensitivity(pop, torch.randn(1, 64, 4), LAYOUT, floor=0.1)
+    states = torch.randn(1, 64, 4, generator=torch.Generator().manual_seed(11))
+    s = sensitivity(pop, states, LAYOUT, floor=0.1)
     g = torch.Generator().manual_seed(5)
     delta = stable_mutate(pop, s, 0.01, g) - pop
     x = torch.randn(pop.shape, generator=torch.Generator().manual_seed(5)) * 0.01
-    assert torch.allclose(delta * s, x, atol=1e-6)            # theta += x / s
+    # theta += x / s; compared on delta itself, whose float32 rounding (~1e-8 at |theta| ~ 0.1) a large s would
+    # magnify if the comparison were made on delta * s.
+    assert torch.allclose(delta, x / s, rtol=1e-4, atol=1e-7)
     hi, lo = int(s[0].argmax()), int(s[0].argmin())
     assert s[0, hi] > 10 * s[0, lo] and float(s.min()) >= 0.1 - 1e-7
     assert abs(delta[0, hi] / x[0, hi]) < abs(delta[0, lo] / x[0, lo])
