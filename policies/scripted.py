@@ -18,7 +18,7 @@
   included): it never stalls far away.
 
 `pursuers` (the scripted pursuit): a guard ring with short-range interception.
-- Guard: posts on a circle around the PA, PA radius + (enemy distance - PA radius) x 0.5 / speed ratio, clipped
+- Guard (`sim.guard`): posts on a circle around the PA, PA radius + (enemy distance - PA radius) x 0.5 / speed ratio, clipped
   to 3..25 m outside the PA edge, spread evenly over an arc of 1.2 x speed ratio rad centred on the enemy's bearing
   from the PA (a full even ring at high ratios). Posts are matched to pursuers by the cyclic rotation of their
   angular order around the PA with the least squared angle error, so neighbours never cross.
@@ -36,6 +36,7 @@ import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.frames import wrap_pi
+from sim.guard import guard_posts
 from sim.policy import steer
 from sim.world import World
 
@@ -260,49 +261,19 @@ def _keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> n
 def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
     U = world.n_pursuer_slots
-    B = world.batch_size
     pos = world.pos_m[:, :U]
     alive = world.alive[:, :U]
     enemy = world.pos_m[:, -1]                                                       # [B, 2]
     v_e = cfg.evader_speed_max_m_s
     v_p = cfg.pursuer_speed_max_m_s
-    ratio = v_e / v_p
     e_vel = world.speed_m_s[:, -1, None] * np.stack(
         [np.cos(world.heading_rad[:, -1]), np.sin(world.heading_rad[:, -1])], axis=-1)  # [B, 2]
     pa = world.pa_center_m
-    pa_r = world.pa_radius_m[:, None]
-    threat = enemy - pa
-    D = np.linalg.norm(threat, axis=-1, keepdims=True)                               # [B, 1]
-    phi_e = np.arctan2(threat[:, 1], threat[:, 0])[:, None]                          # [B, 1]
 
-    # --- guard posts on a ring around the PA, spread over an arc centred on the enemy's bearing
+    # --- guard posts on a ring around the PA (sim.guard), and the team size
     n = alive.sum(axis=1, keepdims=True)                                             # [B, 1]
     nf = np.maximum(n, 1).astype(float)
-    ring = np.clip(pa_r + (D - pa_r) * _P["ring_frac"] / ratio, pa_r + _P["ring_min"], pa_r + _P["ring_max"])
-    arc = np.clip(_P["arc_base"] * ratio, 0.0, 2 * np.pi) * np.ones_like(ring)       # [B, 1]
-    full = arc >= 2 * np.pi - 1e-6
-    spacing = np.where(full, 2 * np.pi / nf, arc / np.maximum(nf - 1, 1))
-    first = np.where(full, 0.0, -arc / 2) * (nf > 1)
-    k = np.arange(U)[None, :]
-    post_ang = phi_e + first + spacing * k                                           # [B, U] post angles
-    post_ang = np.where(k < n, post_ang, 10.0 * np.pi)
-    # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
-    rel_p = pos - pa[:, None]
-    bearing = wrap_pi(np.arctan2(rel_p[..., 1], rel_p[..., 0]) - phi_e)               # [B, U]
-    key = np.where(alive, bearing, np.inf)
-    rank = np.argsort(np.argsort(key, axis=1, kind="stable"), axis=1, kind="stable")  # [B, U]
-    post_rel = wrap_pi(post_ang - phi_e)
-    post_order = np.argsort(np.where(k < n, post_rel, 10.0 * np.pi), axis=1, kind="stable")  # posts sorted by angle
-    shifts = np.arange(U)[:, None, None]
-    cand = (rank[None] + shifts) % np.maximum(n, 1)[None]                            # [S, B, U] index into sorted
-    post_idx = np.take_along_axis(np.broadcast_to(post_order, (U, B, U)), cand, axis=2)
-    ang = np.take_along_axis(np.broadcast_to(post_rel, (U, B, U)), post_idx, axis=2)
-    err = wrap_pi(bearing[None] - ang)
-    cost = np.where(alive[None], err ** 2, 0.0).sum(axis=2)
-    cost = np.where(shifts[:, :, 0] < n[None, :, 0], cost, np.inf)
-    best = np.argmin(cost, axis=0)
-    my_ang = np.take_along_axis(ang, best[None, :, None], axis=0)[0] + phi_e         # [B, U]
-    post = pa[:, None] + ring[..., None] * np.stack([np.cos(my_ang), np.sin(my_ang)], axis=-1)
+    post = guard_posts(world, cfg)
 
     # --- intercept: earliest point of the enemy's predicted paths this pursuer reaches first
     t = np.linspace(0.0, _P["horizon_s"], 21, dtype=np.float32)[1:]                  # [T]
@@ -353,5 +324,5 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return actions
 
 
-_P = dict(ring_frac=0.5, ring_min=3.0, ring_max=25.0, arc_base=1.2, horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
+_P = dict(horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
           engage_s=6.0, close_m=25.0, engage_frac=0.5, mate_m=16.0, mate_w=3.0)
