@@ -34,33 +34,32 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     pa = world.pa_center_m
     pa_r = world.pa_radius_m[:, None]
     threat = world.pos_m[:, -1] - pa
-    D = np.linalg.norm(threat, axis=-1, keepdims=True)                               # [B, 1]
+    D = np.hypot(threat[:, 0], threat[:, 1])[:, None]                                # [B, 1]
     phi_e = np.arctan2(threat[:, 1], threat[:, 0])[:, None]                          # [B, 1]
 
     n = alive.sum(axis=1, keepdims=True)                                             # [B, 1]
     nf = np.maximum(n, 1).astype(float)
-    ring = np.clip(pa_r + (D - pa_r) * RING_FRAC / ratio, pa_r + RING_MIN_M, pa_r + RING_MAX_M)
-    arc = np.clip(ARC_BASE_RAD * ratio, 0.0, 2 * np.pi) * np.ones_like(ring)         # [B, 1]
-    full = arc >= 2 * np.pi - 1e-6
-    spacing = np.where(full, 2 * np.pi / nf, arc / np.maximum(nf - 1, 1))
-    first = np.where(full, 0.0, -arc / 2) * (nf > 1)
-    k = np.arange(U)[None, :]
-    post_ang = phi_e + first + spacing * k                                           # [B, U] post angles
-    post_ang = np.where(k < n, post_ang, 10.0 * np.pi)
+    ring = np.clip(pa_r + (D - pa_r) * (RING_FRAC / ratio), pa_r + RING_MIN_M, pa_r + RING_MAX_M)
+    arc = min(ARC_BASE_RAD * ratio, 2 * np.pi)
+    k = np.arange(U)
+    # post angles relative to the enemy's bearing, in angular order (a full ring wraps: still a cyclic order)
+    if arc >= 2 * np.pi - 1e-6:
+        post_rel = wrap_pi((2 * np.pi / nf) * k)                                     # [B, U]
+    else:
+        post_rel = (arc / np.maximum(nf - 1, 1)) * k - (arc / 2) * (nf > 1)
     # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
     rel_p = pos - pa[:, None]
     bearing = wrap_pi(np.arctan2(rel_p[..., 1], rel_p[..., 0]) - phi_e)               # [B, U]
-    key = np.where(alive, bearing, np.inf)
-    rank = np.argsort(np.argsort(key, axis=1, kind="stable"), axis=1, kind="stable")  # [B, U]
-    post_rel = wrap_pi(post_ang - phi_e)
-    post_order = np.argsort(np.where(k < n, post_rel, 10.0 * np.pi), axis=1, kind="stable")  # posts sorted by angle
-    shifts = np.arange(U)[:, None, None]
-    cand = (rank[None] + shifts) % np.maximum(n, 1)[None]                            # [S, B, U] index into sorted
-    post_idx = np.take_along_axis(np.broadcast_to(post_order, (U, B, U)), cand, axis=2)
-    ang = np.take_along_axis(np.broadcast_to(post_rel, (U, B, U)), post_idx, axis=2)
-    err = wrap_pi(bearing[None] - ang)
-    cost = np.where(alive[None], err ** 2, 0.0).sum(axis=2)
-    cost = np.where(shifts[:, :, 0] < n[None, :, 0], cost, np.inf)
-    best = np.argmin(cost, axis=0)
-    my_ang = np.take_along_axis(ang, best[None, :, None], axis=0)[0] + phi_e         # [B, U]
-    return pa[:, None] + ring[..., None] * np.stack([np.cos(my_ang), np.sin(my_ang)], axis=-1)
+    rank = np.argsort(np.argsort(np.where(alive, bearing, np.inf), axis=1, kind="stable"), axis=1, kind="stable")
+    shifts = k[:, None, None]                                                        # [S, 1, 1]
+    cand = (rank[None] + shifts) % np.maximum(n, 1)[None]                            # [S, B, U] post index
+    ang = post_rel.ravel()[cand + (np.arange(B) * U)[None, :, None]]                 # [S, B, U]
+    cost = (np.where(alive[None], wrap_pi(bearing[None] - ang), 0.0) ** 2).sum(axis=2)   # [S, B]
+    cost[k[:, None] >= n[None, :, 0]] = np.inf
+    my_ang = ang[np.argmin(cost, axis=0), np.arange(B)] + phi_e                      # [B, U]
+    out = np.empty((B, U, 2))
+    out[..., 0] = np.cos(my_ang)
+    out[..., 1] = np.sin(my_ang)
+    out *= ring[..., None]
+    out += pa[:, None]
+    return out

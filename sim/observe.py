@@ -8,6 +8,17 @@ Normalisation (not in the paper; the project's choice, version `OBS_VERSION`):
     x / W, y / H, v / (the UAV's own maximum speed), alpha / pi, d_i / (battlefield diagonal), beta / pi,
     d_k / radar_range_m, beta_k / pi.
 UAVs that are not alive observe all zeros.
+
+Version 2 appends 8 values that are not in the paper (project choice): the paper's pursuer sees the enemy only
+through its encirclement slot and unlabelled radar tracks, and nothing of the PA it defends, so a learned policy
+could neither guard the PA nor tell the enemy's speed and course. Appended, after the paper's 16:
+    pa_dist / diagonal, pa_bearing / pi            the PA centre (for the enemy: the same as its goal)
+    target_dist / diagonal, target_bearing / pi    pursuers: the enemy; the enemy: its nearest alive pursuer
+    target_course / pi                             the target's heading minus the bearing from this UAV to it,
+                                                   wrapped (0: flying straight away, +-1: straight at this UAV)
+    target_speed / (this UAV's own maximum speed)  so a pursuer reads the speed ratio off the enemy
+    post_dist / diagonal, post_bearing / pi        pursuers: their guard post (`sim.guard`); the enemy: zeros
+The first 16 values are unchanged, so `obs[..., :PAPER_OBS_DIM]` is the paper's observation.
 """
 
 from __future__ import annotations
@@ -18,12 +29,17 @@ from sim.config import ScenarioConfig
 from sim.encircle import rendezvous_points
 from sim.frames import wrap_pi
 from sim.geometry import Geometry, geometry
+from sim.guard import guard_posts
 from sim.sensing import N_TRACK_SLOTS, radar
 from sim.world import World, speed_limits
 
-OBS_VERSION = 1
-OBS_FIELDS: tuple[str, ...] = ("x", "y", "speed", "heading", "goal_dist", "goal_bearing") + tuple(
+OBS_VERSION = 2
+PAPER_FIELDS: tuple[str, ...] = ("x", "y", "speed", "heading", "goal_dist", "goal_bearing") + tuple(
     f"track{k}_{part}" for k in range(N_TRACK_SLOTS) for part in ("dist", "bearing"))
+EXTRA_FIELDS: tuple[str, ...] = ("pa_dist", "pa_bearing", "target_dist", "target_bearing", "target_course",
+                                 "target_speed", "post_dist", "post_bearing")
+OBS_FIELDS: tuple[str, ...] = PAPER_FIELDS + EXTRA_FIELDS
+PAPER_OBS_DIM = len(PAPER_FIELDS)
 OBS_DIM = len(OBS_FIELDS)
 ACTION_FIELDS: tuple[str, ...] = ("accel_m_s2", "heading_rate_rad_s")
 ACTION_DIM = len(ACTION_FIELDS)
@@ -53,22 +69,52 @@ def goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> np.ndarray:
-    """[B, A, 16] float32 normalised observations of every UAV."""
+    """[B, A, OBS_DIM] float32 normalised observations of every UAV."""
     geom = geometry(world) if geom is None else geom
     tracks = radar(world, geom, cfg)
-    goal = goals(world, cfg) - world.pos_m
-    goal_dist = np.hypot(goal[..., 0], goal[..., 1])
-    goal_beta = wrap_pi(world.heading_rad - np.arctan2(goal[..., 1], goal[..., 0]))
     _, v_max = speed_limits(cfg, world.n_agents)
     B, A = world.speed_m_s.shape
+    pos, heading, speed = world.pos_m, world.heading_rad, world.speed_m_s
+    # target of each UAV: the enemy for pursuers, the nearest alive pursuer for the enemy
+    nearest = np.argmin(np.where(world.alive[:, :-1], geom.dist_m[:, -1, :A - 1], np.inf), axis=1)   # [B]
+    rows = np.arange(B)
+    target_pos = np.empty_like(pos)
+    target_pos[:, :-1] = pos[:, -1:]
+    target_pos[:, -1] = pos[rows, nearest]
+    target_heading = np.empty_like(heading)
+    target_heading[:, :-1] = heading[:, -1:]
+    target_heading[:, -1] = heading[rows, nearest]
+    target_speed = np.empty_like(speed)
+    target_speed[:, :-1] = speed[:, -1:]
+    target_speed[:, -1] = speed[rows, nearest]
+    # relative vectors [B, A, 4, 2]: goal, PA centre, target, guard post (the enemy has none: zeros)
+    rel = np.zeros((B, A, 4, 2))
+    rel[:, :-1, 0] = rendezvous_points(world, cfg)
+    rel[:, -1, 0] = world.pa_center_m
+    rel[:, :, 1] = world.pa_center_m[:, None]
+    rel[:, :, 2] = target_pos
+    rel[:, :-1, 3] = guard_posts(world, cfg)
+    rel[:, -1, 3] = pos[:, -1]
+    rel -= pos[:, :, None]
+    dist = np.hypot(rel[..., 0], rel[..., 1]) * (1.0 / cfg.diagonal_m)                          # [B, A, 4]
+    ang = np.arctan2(rel[..., 1], rel[..., 0])                                                  # [B, A, 4]
+    beta = wrap_pi(heading[..., None] - ang) * (1.0 / np.pi)
+    beta[:, -1, 3] = 0.0
+
     obs = np.empty((B, A, OBS_DIM), dtype=np.float32)
-    obs[..., 0] = world.pos_m[..., 0] / cfg.width_m
-    obs[..., 1] = world.pos_m[..., 1] / cfg.height_m
-    obs[..., 2] = world.speed_m_s / v_max
-    obs[..., 3] = world.heading_rad / np.pi
-    obs[..., 4] = goal_dist / cfg.diagonal_m
-    obs[..., 5] = goal_beta / np.pi
-    obs[..., 6::2] = tracks.dist_m / cfg.radar_range_m
-    obs[..., 7::2] = tracks.bearing_rad / np.pi
+    obs[..., 0] = pos[..., 0] / cfg.width_m
+    obs[..., 1] = pos[..., 1] / cfg.height_m
+    obs[..., 2] = speed / v_max
+    obs[..., 3] = heading / np.pi
+    obs[..., 4] = dist[..., 0]
+    obs[..., 5] = beta[..., 0]
+    obs[..., 6:PAPER_OBS_DIM:2] = tracks.dist_m / cfg.radar_range_m
+    obs[..., 7:PAPER_OBS_DIM:2] = tracks.bearing_rad / np.pi
+    extra = obs[..., PAPER_OBS_DIM:]
+    extra[..., 0:4] = np.stack([dist[..., 1], beta[..., 1], dist[..., 2], beta[..., 2]], axis=-1)
+    extra[..., 4] = wrap_pi(target_heading - ang[..., 2]) / np.pi
+    extra[..., 5] = target_speed / v_max
+    extra[..., 6] = dist[..., 3]
+    extra[..., 7] = beta[..., 3]
     obs *= world.alive[..., None]
     return obs

@@ -108,8 +108,9 @@ def test_bad_policy_output_holds_everyone(serve, cfg):
 def test_incompatible_observation_spec_is_refused(tmp_path, cfg, capsys):
     from policies.checkpoint import actor_payload, save
     from policies.networks import Actor
+    from sim.observe import OBS_DIM
 
-    path = save(tmp_path / "other.pt", actor_payload(Actor(16, 2), "pursuer", cfg.replace(radar_range_m=50.0)))
+    path = save(tmp_path / "other.pt", actor_payload(Actor(OBS_DIM, 2), "pursuer", cfg.replace(radar_range_m=50.0)))
     assert main(["fly", "--policy", str(path), "--sitl", "2", "--arm", "--no-log"]) == 2
     err = capsys.readouterr().err
     assert "incompatible observation spec" in err and "radar_range_m" in err

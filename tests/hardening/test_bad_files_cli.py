@@ -16,6 +16,7 @@ import pytest
 import torch
 
 from policies import checkpoint as ckpt
+from sim.observe import OBS_DIM
 from policies.networks import Actor
 from sim.config import ScenarioConfig
 from swarm.cli import main
@@ -66,7 +67,7 @@ def test_missing_scenario_keys_take_the_documented_defaults(tmp_path):
 
 
 def _good_checkpoint(path, cfg=None):
-    actor = Actor(16, 2, torch.Generator().manual_seed(0))
+    actor = Actor(OBS_DIM, 2, torch.Generator().manual_seed(0))
     return ckpt.save(path, ckpt.actor_payload(actor, "pursuer", cfg or ScenarioConfig()))
 
 
@@ -98,9 +99,9 @@ def bad_checkpoints(tmp_path):
     flipped = bytearray(data)
     flipped[len(data) // 2] ^= 0x40
     marker = tmp_path / "pwned"
-    wrong_shape = ckpt.actor_payload(Actor(16, 2), "pursuer", ScenarioConfig())
+    wrong_shape = ckpt.actor_payload(Actor(OBS_DIM, 2), "pursuer", ScenarioConfig())
     wrong_shape["actor"] = Actor(12, 2).state_dict()
-    no_spec = dict(ckpt.actor_payload(Actor(16, 2), "pursuer", ScenarioConfig()))
+    no_spec = dict(ckpt.actor_payload(Actor(OBS_DIM, 2), "pursuer", ScenarioConfig()))
     del no_spec["obs_spec"]
     files = {
         "missing.pt": None,

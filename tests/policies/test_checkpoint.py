@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import torch
 
+from sim.observe import OBS_DIM
 from sim.config import ScenarioConfig
 from sim.scenario import sample_worlds
 from policies import checkpoint as ckpt
@@ -11,7 +12,7 @@ from policies.networks import Actor
 
 
 def actor():
-    return Actor(16, 2, torch.Generator().manual_seed(0))
+    return Actor(OBS_DIM, 2, torch.Generator().manual_seed(0))
 
 
 def test_round_trip_and_policy_wrapper(tmp_path):

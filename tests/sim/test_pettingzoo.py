@@ -2,6 +2,7 @@ import numpy as np
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from sim.config import ScenarioConfig
+from sim.observe import OBS_DIM
 from sim.pettingzoo_env import PursuitParallelEnv
 
 
@@ -17,7 +18,7 @@ def test_agents_and_render():
     env = PursuitParallelEnv(ScenarioConfig(n_pursuers_min=4, n_pursuers_max=4), render_mode="rgb_array")
     obs, infos = env.reset(seed=3)
     assert env.agents == ["pursuer_0", "pursuer_1", "pursuer_2", "pursuer_3", "evader_0"]
-    assert all(o.shape == (16,) and o.dtype == np.float32 for o in obs.values())
+    assert all(o.shape == (OBS_DIM,) and o.dtype == np.float32 for o in obs.values())
     img = env.render()
     assert img.shape[2] == 3 and img.dtype == np.uint8
     # The picture shows the battlefield: red (enemy), blue (pursuers) and green (PA) pixels are all there.

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from sim.config import ScenarioConfig
-from sim.observe import OBS_FIELDS, observe
+from sim.observe import OBS_FIELDS, PAPER_OBS_DIM, observe
 from sim.step import step
 from sim.world import build_world
 
@@ -30,7 +30,18 @@ def test_observation_by_hand():
     assert pursuer["goal_bearing"] == pytest.approx(0.0, abs=1e-6)
     assert pursuer["track0_dist"] == pytest.approx(0.9)  # the enemy 90 m ahead, radar range 100 m
     assert pursuer["track0_bearing"] == pytest.approx(0.0, abs=1e-6)
-    assert np.all(obs[0, 8:] == 0)  # no more tracks: zero padding
+    assert np.all(obs[0, 8:PAPER_OBS_DIM] == 0)  # no more tracks: zero padding
+    # version 2 extras: the PA 100 m behind, the enemy 90 m ahead flying at it, the guard post between them
+    assert pursuer["pa_dist"] == pytest.approx(100.0 / diag)
+    assert abs(pursuer["pa_bearing"]) == pytest.approx(1.0)
+    assert pursuer["target_dist"] == pytest.approx(90.0 / diag)
+    assert pursuer["target_bearing"] == pytest.approx(0.0, abs=1e-6)
+    assert abs(pursuer["target_course"]) == pytest.approx(1.0)
+    assert pursuer["target_speed"] == pytest.approx(2.0 / 2.5)
+    # one pursuer, ratio 1.4: ring 30 + (190 - 30) * 0.5 / 1.4 = 87 m clipped to 30 + 25 = 55 m, on the enemy's
+    # bearing from the PA: (155, 250), 45 m behind the pursuer
+    assert pursuer["post_dist"] == pytest.approx(45.0 / diag)
+    assert abs(pursuer["post_bearing"]) == pytest.approx(1.0)
 
     enemy = dict(zip(OBS_FIELDS, obs[-1]))
     assert enemy["speed"] == pytest.approx(2.0 / 3.5)
@@ -38,6 +49,13 @@ def test_observation_by_hand():
     assert enemy["goal_dist"] == pytest.approx(190.0 / diag)
     assert enemy["goal_bearing"] == pytest.approx(0.0, abs=1e-6)
     assert enemy["track0_dist"] == pytest.approx(0.9)
+    assert enemy["pa_dist"] == pytest.approx(190.0 / diag)
+    assert enemy["pa_bearing"] == pytest.approx(0.0, abs=1e-6)
+    assert enemy["target_dist"] == pytest.approx(90.0 / diag)  # its nearest pursuer
+    assert enemy["target_bearing"] == pytest.approx(0.0, abs=1e-6)
+    assert abs(enemy["target_course"]) == pytest.approx(1.0)
+    assert enemy["target_speed"] == pytest.approx(2.0 / 3.5)
+    assert enemy["post_dist"] == 0 and enemy["post_bearing"] == 0
     assert np.all(obs[1:-1] == 0)  # absent slots observe zeros
 
 
