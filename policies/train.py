@@ -2,10 +2,11 @@
 
 One generation:
 1. Roll out: every individual of the population flies `worlds_per_individual` episodes and the TD3 actor flies
-   `td3_worlds` (with exploration noise), all in one `BatchedPursuitEnv` (auto-reset off, every world runs to its
-   end). The population runs as stacked weights (`stacked_actor_forward`). Pursuers share one actor per
-   individual (parameter sharing); every alive pursuer's transition goes into the shared replay buffer R, the
-   enemy's into its own. Fitness = mean episode return of the team (mean over its pursuers).
+   `td3_worlds` (with exploration noise), each world seeded by (seed, generation, group, episode) and flown by
+   `policies.rollout.fly`, in this process or split over Ray workers (`policies.distributed`): the result is the
+   same for any split. Pursuers share one actor per individual (parameter sharing); every alive pursuer's
+   transition goes into the shared replay buffer R, the enemy's into its own. Fitness = mean episode return of
+   the team (mean over its pursuers).
 2. TD3: `grad_steps_per_generation` updates of the pursuer learner (and of the enemy, if co-trained).
 3. Every `sync_period` generations the TD3 actor replaces the worst individual if its fitness is higher.
 4. GA (`policies.evolution.evolve`): elite kept, crossover and mutation on the top half; with MMD the bottom half
@@ -27,7 +28,6 @@ import numpy as np
 import torch
 
 from sim.config import ScenarioConfig
-from sim.env import BatchedPursuitEnv
 from sim.evaluate import evaluate
 from sim.observe import ACTION_DIM, OBS_DIM, observation_spec
 from sim.world import Outcome
@@ -36,9 +36,9 @@ from policies import scripted
 from policies.config import TrainConfig, algo_preset
 from policies.evolution import evolve
 from policies.mmd import mmd2
-from policies.networks import (Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward,
-                               stacked_layers_forward, unflatten)
+from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.replay import GeneticMemory, ReplayBuffer
+from policies.rollout import TRANSITION_KEYS, RolloutPlan, fly, transfer_bytes
 from policies.td3 import TD3Agent, td3_update
 
 STATE_FILE = "state.pt"
@@ -49,8 +49,6 @@ METRICS_FILE = "metrics.jsonl"
 class Streams:
     """Every generator of a run, split from one root seed."""
 
-    env: np.random.Generator       # seeds of each generation's worlds
-    explore: np.random.Generator   # exploration noise
     replay: np.random.Generator    # buffer sampling (TD3 and MMD)
     ga: np.random.Generator        # selection, genetic-memory sampling
     torch_init: torch.Generator
@@ -60,8 +58,10 @@ class Streams:
 
     @classmethod
     def from_seed(cls, seed: int) -> "Streams":
+        # Children 0 and 1 once seeded the worlds and the exploration noise; those are now seeded per world
+        # (`policies.rollout.world_seeds`). The other streams keep their children.
         kids = np.random.SeedSequence(seed).spawn(8)
-        np_gens = [np.random.default_rng(k) for k in kids[:4]]
+        np_gens = [np.random.default_rng(k) for k in kids[2:4]]
         torch_gens = [torch.Generator().manual_seed(int(k.generate_state(1, np.uint64)[0] >> 1)) for k in kids[4:]]
         return cls(*np_gens, *torch_gens)
 
@@ -91,7 +91,12 @@ def evader_policy(spec: str, cfg: ScenarioConfig) -> Callable | None:
 
 
 class Trainer:
-    """State of one training run; `run_generation` advances it; `state_dict` makes it resumable."""
+    """State of one training run; `run_generation` advances it; `state_dict` makes it resumable.
+
+    `pool`, if set, flies each generation's worlds (`fly(plan) -> part`, e.g. `policies.distributed.RayPool`);
+    None flies them in this process. Either gives the same run."""
+
+    pool = None
 
     def __init__(self, cfg: TrainConfig):
         self.cfg = cfg = algo_preset(cfg)
@@ -133,97 +138,57 @@ class Trainer:
             return 1, (cfg.evo.population_size + 1) * cfg.worlds_per_individual
         return self.pop.shape[0] + 1, cfg.worlds_per_individual
 
-    def rollout(self) -> dict:
+    def rollout_plan(self) -> RolloutPlan:
+        """This generation's work: the actors' weights and the (group, episode) of every world."""
         cfg = self.cfg
-        sc = self.scenario_for(self.generation)
         n_groups, per = self._groups()
         td3_worlds = per if cfg.algo == "td3" else cfg.td3_worlds
-        sizes = [per] * (n_groups - 1) + [td3_worlds]
-        demo = cfg.demo_worlds
-        group = np.repeat(np.arange(n_groups + 1), sizes + [demo])          # [B] actor group; n_groups = demo
-        B, U = len(group), sc.n_pursuers_max
+        sizes = [per] * (n_groups - 1) + [td3_worlds, cfg.demo_worlds]
+        group = np.repeat(np.arange(n_groups + 1), sizes)              # [B] actor group; n_groups = demo
+        episode = np.concatenate([np.arange(n) for n in sizes])
+        actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
+        evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
+        return RolloutPlan(scenario=self.scenario_for(self.generation), seed=cfg.seed, generation=self.generation,
+                           actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
+                           exploration_noise=cfg.td3.exploration_noise,
+                           evader=None if evader is None else actor_to_flat(evader).detach().clone(),
+                           evader_noisy=self.enemy is not None)
+
+    def rollout(self) -> dict:
+        plan = self.rollout_plan()
+        part = self.pool.fly(plan) if self.pool is not None else fly(plan, np.arange(plan.n_worlds))
+        self.last_rollout_bytes = {"weights_out": int(plan.actors.nbytes) + (int(plan.evader.nbytes) if
+                                                                              plan.evader is not None else 0),
+                                   "transitions_back": transfer_bytes(part)}
+        group, n_groups = plan.group, plan.n_groups
         demo_rows = group == n_groups
-        env = BatchedPursuitEnv(sc, B, auto_reset=False)
-        obs = env.reset(seed=int(self.rng.env.integers(2 ** 63)))
-        flats = unflatten(torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]]), self.layout)
-        flats = [(w.contiguous(), b.contiguous()) for w, b in flats]
-        noisy_world = group == n_groups - 1
-        ret = np.zeros(B)
-        n_present = np.maximum(env.world.n_pursuers, 1)
-        steps, p_buf, e_buf = 0, [], []
-        mem_obs, mem_group = [], []
-        while True:
-            act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
-            act[:B - demo, :U] = self._pursuer_actions(flats, obs[:B - demo, :U], sizes)
-            if demo:
-                scripted_act = scripted.pursuers(env.world.index(demo_rows).read_only(), sc)[:, :U]
-                act[demo_rows, :U] = scripted_act / self.scale
-            noise = self.rng.explore.standard_normal((B, U + 1, ACTION_DIM)).astype(np.float32)
-            act[:, :U] += noisy_world[:, None, None] * cfg.td3.exploration_noise * noise[:, :U]
-            act[:, U] = self._evader_actions(env, obs[:, U], noise[:, U])
-            np.clip(act, -1.0, 1.0, out=act)
-            nxt, rew, term, trunc, info = env.step(act.astype(np.float64) * self.scale)
-            acting = info["acting"]
-            m = acting[:, :U]
-            p_buf.append((obs[:, :U][m], act[:, :U][m], rew[:, :U][m], nxt[:, :U][m], term[:, :U][m]))
-            mem_obs.append(obs[:, :U][m])
-            mem_group.append(np.broadcast_to(group[:, None], m.shape)[m])
-            if self.enemy is not None:
-                me = acting[:, U]
-                e_buf.append((obs[me, U], act[me, U], rew[me, U], nxt[me, U], term[me, U]))
-            ret += rew[:, :U].sum(axis=1) / n_present
-            self.env_steps += int(acting[:, U].sum())
-            steps += 1
-            obs = nxt
-            if info["done"].all():
-                break
-        outcome = env.world.outcome.copy()
-        self._store(p_buf, self.replay)
+        ret, outcome = part["ret"], part["outcome"]
+        self.env_steps += int(part["enemy_steps"].sum())
+        self._store(part, "", self.replay)
         if self.enemy is not None:
-            self._store(e_buf, self.enemy_replay)
+            self._store(part, "enemy_", self.enemy_replay)
         if self.pop.shape[0]:  # genetic memory: each individual's own states (demonstrations excluded)
-            all_obs, all_group = np.concatenate(mem_obs), np.concatenate(mem_group)
+            obs_group = group[part["world"]]
             for k in range(self.pop.shape[0]):
-                self.memory.add(k, all_obs[all_group == k])
+                self.memory.add(k, part["obs"][obs_group == k])
+        B = plan.n_worlds
         self.episodes_done += B
         fit = np.array([ret[group == g].mean() for g in range(n_groups)])
-        if demo:
+        if self.cfg.demo_worlds:
             self.last_demo = {"fitness": float(ret[demo_rows].mean()),
                               "captured": float((outcome[demo_rows] == Outcome.CAPTURED).mean())}
         captured = outcome == Outcome.CAPTURED
         learner = ~demo_rows
-        return {"fitness": fit, "success_all": float(captured[learner].mean()), "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
-                "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": steps, "worlds": B}
-
-    def _pursuer_actions(self, flats: list, obs: np.ndarray, sizes: list[int]) -> np.ndarray:
-        """[B, U, 2] tanh actions, every group's worlds through its own actor (stacked `unflatten` layers)."""
-        B, U, D = obs.shape
-        per = sizes[0]
-        with torch.no_grad():
-            if all(s == per for s in sizes):
-                x = torch.from_numpy(obs).reshape(len(sizes), per * U, D)
-                return stacked_layers_forward(flats, x).reshape(B, U, -1).numpy()
-            head = sum(sizes[:-1])
-            out = np.empty((B, U, ACTION_DIM), np.float32)
-            if head:
-                x = torch.from_numpy(obs[:head]).reshape(len(sizes) - 1, per * U, D)
-                layers = [(w[:-1], b[:-1]) for w, b in flats]
-                out[:head] = stacked_layers_forward(layers, x).reshape(head, U, -1).numpy()
-            out[head:] = self.pursuer.actor(torch.from_numpy(obs[head:])).numpy()
-            return out
-
-    def _evader_actions(self, env: BatchedPursuitEnv, obs: np.ndarray, noise: np.ndarray) -> np.ndarray:
-        if self.enemy is None:
-            return (self.frozen_evader(env.world.read_only(), self.scenario)[:, -1] / self.scale).astype(np.float32)
-        with torch.no_grad():
-            a = self.enemy.actor(torch.from_numpy(obs)).numpy()
-        return a + self.cfg.td3.exploration_noise * noise
+        return {"fitness": fit, "success_all": float(captured[learner].mean()),
+                "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
+                "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": int(part["steps"]),
+                "worlds": B}
 
     @staticmethod
-    def _store(parts: list, buffer: ReplayBuffer) -> None:
-        if parts:
-            o, a, r, n, d = (np.concatenate(x) for x in zip(*parts))
-            buffer.add(o, a, r.astype(np.float32), n, d.astype(np.float32))
+    def _store(part: dict, prefix: str, buffer: ReplayBuffer) -> None:
+        o, a, r, n, d = (part[prefix + k] for k in TRANSITION_KEYS)
+        if len(o):
+            buffer.add(o, a, r, n, d.astype(np.float32))
 
     # -- learning ------------------------------------------------------------------------------
     def train_td3(self) -> dict:
@@ -310,6 +275,9 @@ class Trainer:
         t2 = time.perf_counter()
         self.generation += 1
         record.update(metrics)
+        record.update({f"transfer/{k}_bytes": v for k, v in self.last_rollout_bytes.items()})
+        if self.pool is not None:
+            record.update({"workers/n": self.pool.n_workers, "workers/replaced": self.pool.last_replaced})
         record.update({"time/rollout_s": t1 - t0, "time/learn_s": t2 - t1,
                        "charts/env_steps_per_s": roll["worlds"] and (roll["steps"] * roll["worlds"]) / max(t1 - t0, 1e-9),
                        "charts/grad_steps_per_s": (self.cfg.grad_steps_per_generation * (2 if self.enemy else 1))
@@ -401,12 +369,14 @@ class Trainer:
 
 
 def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[[dict], None] | None = None,
-          log: Callable[[str], None] = print) -> Trainer:
-    """Run (or resume) a training run into `out`: metrics.jsonl, state.pt, actor checkpoints."""
+          log: Callable[[str], None] = print, pool=None) -> Trainer:
+    """Run (or resume) a training run into `out`: metrics.jsonl, state.pt, actor checkpoints. `pool` (e.g. a
+    `policies.distributed.RayPool`) flies the rollouts; the result is the same without it."""
     torch.set_num_threads(cfg.torch_threads)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     trainer = Trainer(cfg)
+    trainer.pool = pool
     metrics_path = out / METRICS_FILE
     if resume:
         state_path = out / STATE_FILE

@@ -1,0 +1,194 @@
+"""One generation's rollout as a pure function of its plan and a slice of its worlds: any split of the worlds over
+workers gives the same transitions, fitness and outcomes, bit for bit.
+
+World w of a generation is the work item (group, episode). Group g < G is pursuer actor g (the population, then
+the TD3 actor); group G is the scripted demonstration. Each world's scenario draw and its exploration noise come
+from generators seeded by (run seed, generation, group, episode) alone (`world_seeds`), as `sim.evaluate` seeds
+episode i of seed S by (S, i). Actors run through `stacked_layers_forward` with every group's rows padded to one
+block of at least two rows: measured here, a row's result of that batched matmul does not depend on the other
+rows, which `nn.Linear` on a few rows does not promise. Transitions come back as bulk arrays keyed by
+(step, world, agent); `merge` puts the parts of any split back into that order, the order one worker produces.
+
+    plan = RolloutPlan(...)                      # weights and work items of one generation
+    part = fly(plan, np.arange(plan.n_worlds))   # in this process: all worlds at once
+    parts = [fly(plan, ids) for ids in np.array_split(np.arange(plan.n_worlds), 4)]
+    assert merge(parts) == part                  # (array for array)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from sim.config import ScenarioConfig
+from sim.env import BatchedPursuitEnv
+from sim.observe import ACTION_DIM, OBS_DIM, observe
+from sim.scenario import sample_worlds
+from sim.world import World
+from policies import scripted
+from policies.checkpoint import action_scale
+from policies.networks import ActorLayout, stacked_layers_forward, unflatten
+
+TRANSITION_KEYS = ("obs", "act", "rew", "nxt", "term")
+
+
+@dataclass(frozen=True)
+class RolloutPlan:
+    """Everything a worker needs to fly any subset of one generation's worlds (sent once per generation)."""
+
+    scenario: ScenarioConfig      # this generation's scenario
+    seed: int                     # the run's root seed
+    generation: int
+    actors: torch.Tensor          # [G, P] flat pursuer actors: the population, then the TD3 actor
+    group: np.ndarray             # [B] group of each world: actor index, or G for a scripted demonstration
+    episode: np.ndarray           # [B] episode index of each world within its group
+    noisy_group: int              # the group flown with exploration noise (the TD3 actor)
+    exploration_noise: float      # std of the Gaussian noise on tanh actions
+    evader: torch.Tensor | None   # [P] flat enemy actor (co-trained or a frozen checkpoint); None: scripted
+    evader_noisy: bool            # the co-trained enemy explores too
+
+    @property
+    def n_worlds(self) -> int:
+        return len(self.group)
+
+    @property
+    def n_groups(self) -> int:
+        return self.actors.shape[0]
+
+
+def world_seeds(seed: int, generation: int, group: int, episode: int) -> tuple[np.random.Generator,
+                                                                                 np.random.Generator]:
+    """(scenario generator, exploration-noise generator) of one world of one generation."""
+    world, noise = np.random.SeedSequence([seed, generation, group, episode]).spawn(2)
+    return np.random.default_rng(world), np.random.default_rng(noise)
+
+
+def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
+    """Fly worlds `ids` (indices into the plan, ascending) to their end in one batched env.
+
+    Returns bulk arrays: pursuer transitions `obs act rew nxt term` with their keys `step world agent`, the
+    enemy's as `enemy_*` (co-trained enemy only), and per world `world`-ordered `ids`, `ret` (team return: sum
+    over steps of the mean reward of its pursuers), `outcome`, `enemy_steps` (steps the enemy acted), plus
+    `steps` (the longest episode)."""
+    sc = plan.scenario
+    ids = np.asarray(ids, np.int64)
+    B, U, T = len(ids), sc.n_pursuers_max, sc.max_steps
+    group, G = plan.group[ids], plan.n_groups
+    demo = group == G
+    scale = action_scale(sc)
+    rngs = [world_seeds(plan.seed, plan.generation, int(plan.group[i]), int(plan.episode[i])) for i in ids]
+    world = World.concat([sample_worlds(sc, r, 1) for r, _ in rngs])
+    noisy = group == plan.noisy_group
+    needs_noise = noisy | plan.evader_noisy
+    noise = np.zeros((B, T + 1, U + 1, ACTION_DIM), np.float32)
+    for b in np.flatnonzero(needs_noise):
+        noise[b] = rngs[b][1].standard_normal((T + 1, U + 1, ACTION_DIM), dtype=np.float32)
+    env = BatchedPursuitEnv(sc, B, auto_reset=False)
+    env.world = world
+    obs = observe(world, sc)
+    pursuers = _GroupForward(plan.actors, np.repeat(group, U), G)
+    enemy = _GroupForward(plan.evader[None], np.zeros(B, np.int64), 1) if plan.evader is not None else None
+    ret = np.zeros(B)
+    enemy_steps = np.zeros(B, np.int64)
+    n_present = np.maximum(world.n_pursuers, 1)
+    p_parts, e_parts = [], []
+    steps = 0
+    while B:
+        act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
+        act[:, :U] = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
+        if demo.any():
+            act[demo, :U] = scripted.pursuers(env.world.index(demo).read_only(), sc)[:, :U] / scale
+        step_noise = noise[:, min(steps, T)]
+        act[:, :U] += noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U]
+        if enemy is None:
+            act[:, U] = scripted.evader(env.world.read_only(), sc)[:, -1] / scale
+        else:
+            act[:, U] = enemy(obs[:, U]) + plan.evader_noisy * plan.exploration_noise * step_noise[:, U]
+        np.clip(act, -1.0, 1.0, out=act)
+        nxt, rew, term, _, info = env.step(act.astype(np.float64) * scale)
+        acting = info["acting"]
+        b, a = np.nonzero(acting[:, :U])
+        p_parts.append(_transitions(obs, act, rew, nxt, term, b, a, steps, ids))
+        if plan.evader_noisy:
+            (be,) = np.nonzero(acting[:, U])
+            e_parts.append(_transitions(obs, act, rew, nxt, term, be, np.full(len(be), U), steps, ids))
+        ret += rew[:, :U].sum(axis=1) / n_present
+        enemy_steps += acting[:, U]
+        steps += 1
+        obs = nxt
+        if info["done"].all():
+            break
+    out = {"ids": ids, "ret": ret, "outcome": env.world.outcome.copy(), "enemy_steps": enemy_steps,
+           "steps": np.array(steps)}
+    out.update(_concat(p_parts, ""))
+    if plan.evader_noisy:
+        out.update(_concat(e_parts, "enemy_"))
+    return out
+
+
+def merge(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """The parts of one generation (any split of its worlds) as one part, in the order of a single worker:
+    worlds ascending, transitions by (step, world, agent)."""
+    parts = [p for p in parts if len(p["ids"])]
+    if len(parts) == 1:
+        return parts[0]
+    order = np.argsort(np.concatenate([p["ids"] for p in parts]), kind="stable")
+    out = {k: np.concatenate([p[k] for p in parts])[order] for k in ("ids", "ret", "outcome", "enemy_steps")}
+    out["steps"] = np.array(max(int(p["steps"]) for p in parts))
+    for prefix in ("", "enemy_"):
+        if prefix + "obs" not in parts[0]:
+            continue
+        cat = {k: np.concatenate([p[prefix + k] for p in parts])
+               for k in (*TRANSITION_KEYS, "step", "world", "agent")}
+        order = np.lexsort((cat["agent"], cat["world"], cat["step"]))
+        out.update({prefix + k: v[order] for k, v in cat.items()})
+    return out
+
+
+def transfer_bytes(part: dict[str, np.ndarray]) -> int:
+    """Bytes of a part's arrays (what a worker sends back)."""
+    return int(sum(v.nbytes for v in part.values()))
+
+
+class _GroupForward:
+    """tanh actions of rows [N, OBS_DIM] whose actor is `row_group` [N] (rows of group == n_actors get zeros):
+    one batched matmul per layer over the groups present, each padded to the same number of rows (at least 2)."""
+
+    def __init__(self, actors: torch.Tensor, row_group: np.ndarray, n_actors: int):
+        self.n = len(row_group)
+        present = np.unique(row_group[row_group < n_actors])
+        self.rows = np.flatnonzero(row_group < n_actors)
+        slot = np.searchsorted(present, row_group[self.rows])
+        pos = np.zeros(len(self.rows), np.int64)
+        for k in range(len(present)):          # position of each row within its group's block
+            sel = slot == k
+            pos[sel] = np.arange(sel.sum())
+        self.slot, self.pos = torch.from_numpy(slot), torch.from_numpy(pos)
+        self.block = (len(present), max(int(pos.max(initial=0)) + 1, 2), OBS_DIM)
+        layout = ActorLayout(OBS_DIM, ACTION_DIM)
+        self.layers = [(w.contiguous(), b.contiguous())
+                       for w, b in unflatten(actors[torch.from_numpy(present)], layout)]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        out = np.zeros((self.n, ACTION_DIM), np.float32)
+        if len(self.rows):
+            x = torch.zeros(self.block)
+            x[self.slot, self.pos] = torch.from_numpy(obs[self.rows])
+            with torch.no_grad():
+                out[self.rows] = stacked_layers_forward(self.layers, x)[self.slot, self.pos].numpy()
+        return out
+
+
+def _transitions(obs, act, rew, nxt, term, b, a, step, ids) -> dict[str, np.ndarray]:
+    return {"obs": obs[b, a], "act": act[b, a], "rew": rew[b, a].astype(np.float32), "nxt": nxt[b, a],
+            "term": term[b, a], "step": np.full(len(b), step, np.int32), "world": ids[b].astype(np.int32),
+            "agent": np.asarray(a, np.int8)}
+
+
+def _concat(parts: list[dict], prefix: str) -> dict[str, np.ndarray]:
+    keys = (*TRANSITION_KEYS, "step", "world", "agent")
+    if not parts:
+        return {}
+    return {prefix + k: np.concatenate([p[k] for p in parts]) for k in keys}

@@ -1,0 +1,36 @@
+"""A generation's rollout is the same whatever the split of its worlds over workers."""
+
+import numpy as np
+import pytest
+
+from policies.rollout import fly, merge
+from policies.train import Trainer
+from tests.policies.test_train import tiny
+
+
+def _equal(a: dict, b: dict) -> None:
+    assert sorted(a) == sorted(b)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+
+
+@pytest.mark.parametrize("evader,demo", [("td3", 0), ("scripted", 1)])
+def test_any_split_of_the_worlds_gives_the_single_worker_result(evader, demo):
+    t = Trainer(tiny(evader=evader, worlds_per_individual=2, td3_worlds=2, demo_worlds=demo,
+                     evo={"population_size": 3, "memory_capacity": 64}))
+    plan = t.rollout_plan()
+    whole = fly(plan, np.arange(plan.n_worlds))
+    assert len(whole["obs"]) > 0 and (evader != "td3" or len(whole["enemy_obs"]) > 0)
+    for n in (2, 3, plan.n_worlds):
+        parts = [fly(plan, ids) for ids in np.array_split(np.arange(plan.n_worlds), n)]
+        _equal(merge(parts[::-1]), whole)
+
+
+def test_worlds_are_seeded_per_generation_group_and_episode():
+    t = Trainer(tiny(evader="scripted", worlds_per_individual=2))
+    plan = t.rollout_plan()
+    a = fly(plan, np.arange(plan.n_worlds))
+    assert len(np.unique(a["ret"])) == plan.n_worlds        # no two worlds alike
+    t.generation = 1
+    b = fly(t.rollout_plan(), np.arange(plan.n_worlds))
+    assert not np.array_equal(a["ret"], b["ret"])
