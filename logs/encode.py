@@ -2,7 +2,8 @@
 
 The caller enqueues plain data: ready bytes, a JSON body, a log line's fields, or one world step as a
 `WorldFrame` with its events and the step's observation/action/reward rows (numpy, copied once). `McapSink`
-turns them into MCAP records: JSON (compact), Foxglove protobuf, and the world step's several messages.
+turns them into MCAP records: JSON (compact; orjson where it writes the same values, see `encode_json`),
+Foxglove protobuf (the per-step messages packed by `logs.foxglove_wire`), and the world step's several messages.
 
 The `/world/scene` channel carries the static geometry (entity `battlefield`: the outline, the PA and the NFZs)
 only when it changes (the first step, a new episode, a moved or removed zone); every step carries the agents'
@@ -16,7 +17,13 @@ import json
 
 import numpy as np
 
+try:
+    import orjson
+except ImportError:                      # the standard library alone writes the same values, slower
+    orjson = None
+
 from logs import foxglove_msgs as fox
+from logs import foxglove_wire as wire
 from logs import schemas as S
 from logs.frame import WorldFrame
 from sim.observe import observe
@@ -26,6 +33,20 @@ _ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
 
 
 def encode_json(body) -> bytes:
+    """Compact JSON of `body`. orjson writes it where that gives the same values as the standard library (about
+    ten times faster on the float arrays of a world step): floats in the shortest text that reads back to the same
+    float64, as `repr` does (`1e-5` where `json` writes `1e-05`), strings in UTF-8. Where orjson would write
+    other values, the standard library encodes it, as before: a non-finite float (orjson writes `null` for NaN,
+    `json` writes `NaN`), a float subclass, a non-string key, an integer beyond 64 bits. Output containing
+    `null` at all goes that way too, which keeps the check one byte search."""
+    if orjson is not None:
+        try:
+            data = orjson.dumps(body)
+        except TypeError:
+            pass
+        else:
+            if b"null" not in data:
+                return data
     return _ENCODE(body).encode()
 
 
@@ -69,10 +90,10 @@ class WorldExpander:
         self._static = key
         gone = [] if self._present is None else np.flatnonzero(self._present & ~frame.present).tolist()
         self._present = frame.present
-        scene = fox.scene_update(frame, t_ns, size_m[0], size_m[1], static=static, deleted=gone)
-        out.append((ch(S.T_SCENE), t_ns, t_ns, step, scene.SerializeToString()))
-        out.append((ch(S.T_POSES), t_ns, t_ns, step, fox.poses_in_frame(frame, t_ns).SerializeToString()))
-        out.append((ch(S.T_TRANSFORMS), t_ns, t_ns, step, fox.frame_transforms(frame, t_ns).SerializeToString()))
+        out.append((ch(S.T_SCENE), t_ns, t_ns, step,
+                    wire.scene_update(frame, t_ns, size_m[0], size_m[1], static=static, deleted=gone)))
+        out.append((ch(S.T_POSES), t_ns, t_ns, step, wire.poses_in_frame(frame, t_ns)))
+        out.append((ch(S.T_TRANSFORMS), t_ns, t_ns, step, wire.frame_transforms(frame, t_ns)))
         for ev in events:
             text = ev.text()
             body = {"sim_time_s": ev.sim_time_s, "step": step, "world_index": frame.world_index,

@@ -1,0 +1,70 @@
+"""The writer's fast encoders write what the libraries write: Foxglove bytes as protobuf does, JSON values as json does."""
+
+import math
+
+import numpy as np
+import pytest
+
+from logs import foxglove_msgs as fox
+from logs import foxglove_wire as wire
+from logs.frame import WorldFrame
+
+
+def _frame(rng, A=7, K=6, special=None) -> WorldFrame:
+    pos = rng.uniform(-50, 550, (A, 2))
+    heading = rng.uniform(-math.pi, math.pi, A)
+    if special is not None:              # zeros, negative zeros, non-finite values in every slot they can take
+        pos.flat[rng.integers(0, 2 * A, 3)] = special
+        if not math.isinf(special):      # math.sin(inf) raises in both encoders
+            heading[rng.integers(0, A, 2)] = special
+    return WorldFrame(sim_time_s=1.5, step=3, world_index=0, pos_m=pos, speed_m_s=np.full(A, 2.0),
+                      heading_rad=heading, alive=rng.random(A) < 0.7, present=rng.random(A) < 0.8,
+                      slot=np.arange(A), n_slots=A - 1, pa_center_m=np.array([250.0, 250.0]), pa_radius_m=30.0,
+                      nfz_center_m=rng.uniform(0, 500, (K, 2)), nfz_radius_m=np.full(K, 20.0),
+                      nfz_present=rng.random(K) < 0.7, outcome=0)
+
+
+@pytest.mark.parametrize("special", [None, 0.0, -0.0, float("nan"), float("inf"), 2 * math.pi])
+def test_same_bytes_as_the_protobuf_library(special):
+    rng = np.random.default_rng(0)
+    for k in range(50):
+        frame = _frame(rng, special=special)
+        t_ns = int(rng.integers(0, 2**62)) if k else 0           # 0: a timestamp with no fields at all
+        if k == 1:
+            t_ns = 3 * 1_000_000_000                            # whole seconds: nanos left out
+        for static, deleted in ((False, []), (True, []), (False, [1, 4]), (True, [0])):
+            got = wire.scene_update(frame, t_ns, 500.0, 400.0, static=static, deleted=deleted)
+            want = fox.scene_update(frame, t_ns, 500.0, 400.0, static=static, deleted=deleted)
+            assert got == want.SerializeToString()
+        assert wire.poses_in_frame(frame, t_ns) == fox.poses_in_frame(frame, t_ns).SerializeToString()
+        assert wire.frame_transforms(frame, t_ns) == fox.frame_transforms(frame, t_ns).SerializeToString()
+
+
+def test_decodes_to_the_library_message():
+    frame = _frame(np.random.default_rng(1))
+    msg = fox.SceneUpdate.FromString(wire.scene_update(frame, 123, 500.0, 500.0, static=True))
+    assert msg == fox.scene_update(frame, 123, 500.0, 500.0, static=True)
+    assert [e.id for e in msg.entities] == ["battlefield"] + [f"uav_{a}" for a in np.flatnonzero(frame.present)]
+
+
+def test_json_fast_path_reads_back_the_same_values():
+    """encode_json (orjson where it writes the same values) against the standard library, float64 bit for bit."""
+    import json
+    import struct
+
+    from logs.encode import encode_json
+
+    rng = np.random.default_rng(2)
+    floats = [struct.unpack("<d", struct.pack("<Q", int(b)))[0] for b in rng.integers(0, 2**63, 2000)]
+    floats = [f for f in floats if math.isfinite(f)] + [0.0, -0.0, 1e-5, 1e16, 5e-324, 1.7976931348623157e308]
+    floats += rng.normal(0, 100, 500).astype(np.float32).tolist()
+    body = {"pos_m": [floats[i:i + 2] for i in range(0, len(floats) - 1, 2)], "step": 3, "ok": True,
+            "text": "capture at (1.0, 2.0) m \u00e9", "n": 2**60}
+    got = json.loads(encode_json(body))
+    assert got == body
+    assert [struct.pack("<d", x) for pair in got["pos_m"] for x in pair] == \
+        [struct.pack("<d", x) for pair in body["pos_m"] for x in pair]
+    # what orjson would write differently goes through the standard library: the same text as before
+    for odd in ({"x": float("nan")}, {"x": None}, {1: 2.0}, {"x": 2**70}, {"x": np.float64(1.5)},
+                {"x": float("inf")}):
+        assert encode_json(odd) == json.dumps(odd, separators=(",", ":")).encode()
