@@ -19,6 +19,7 @@ import struct
 import sys
 import time
 
+from mcap.opcode import Opcode
 from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
@@ -29,6 +30,18 @@ _LIBRARY = "swarm-logs"
 _HEADER = struct.Struct("<I")
 _MESSAGE = struct.Struct("<BQHIQQ")       # MCAP Message record: opcode 0x05, length, channel, sequence, times
 _MESSAGE_OPCODE = 0x05
+_INDEX_HEAD = struct.Struct("<BQHI")   # MCAP MessageIndex record: opcode, length, channel, records length
+
+
+class _FastIndex(MessageIndex):
+    """A chunk's message index for one channel, written as `MessageIndex.write` writes it (mcap 1.6: opcode,
+    length, channel id, records length, then each record's log time and offset as u64) in two struct calls
+    instead of two calls a message."""
+
+    def write(self, stream) -> None:
+        n = len(self.records)
+        stream.write(_INDEX_HEAD.pack(Opcode.MESSAGE_INDEX, 6 + 16 * n, self.channel_id, 16 * n))
+        stream.write(struct.pack(f"<{2 * n}Q", *[v for record in self.records for v in record]))
 
 
 class _FastWriter(Writer):
@@ -66,7 +79,7 @@ class _FastWriter(Writer):
             cb.message_end_time = log_time
         index = cb.message_indices.get(channel_id)
         if index is None:
-            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+            index = cb.message_indices[channel_id] = _FastIndex(channel_id=channel_id, records=[])
         buf = cb.record_writer._buffer
         index.records.append((log_time, buf.tell()))
         cb.num_messages += 1

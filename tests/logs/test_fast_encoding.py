@@ -68,3 +68,18 @@ def test_json_fast_path_reads_back_the_same_values():
     for odd in ({"x": float("nan")}, {"x": None}, {1: 2.0}, {"x": 2**70}, {"x": np.float64(1.5)},
                 {"x": float("inf")}):
         assert encode_json(odd) == json.dumps(odd, separators=(",", ":")).encode()
+
+
+def test_message_index_record_as_the_mcap_library_writes_it():
+    from mcap.data_stream import RecordBuilder
+    from mcap.records import MessageIndex
+
+    from logs.writer_proc import _FastIndex
+
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 7, 3000):
+        records = [(int(t), int(o)) for t, o in zip(rng.integers(0, 2**63, n), rng.integers(0, 2**40, n))]
+        want, got = RecordBuilder(), RecordBuilder()
+        MessageIndex(5, records).write(want)
+        _FastIndex(5, records).write(got)
+        assert got.end() == want.end()
