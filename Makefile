@@ -9,7 +9,7 @@ BIN := $(VENV)/bin
 $(BIN)/swarm: pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
-	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test]"
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[test,ray]"
 	touch $(BIN)/swarm
 
 venv: $(BIN)/swarm

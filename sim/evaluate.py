@@ -73,16 +73,18 @@ class EvalReport:
 
 def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
                  n_pursuers: int | None = None, batch_size: int = 500,
-                 progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
-    """Fly `episodes` episodes to their end; returns per-episode outcome, steps, team size and losses."""
+                 progress: Callable[[int], None] | None = None, first: int = 0) -> dict[str, np.ndarray]:
+    """Fly episodes first..first+episodes-1 to their end, `batch_size` at a time; returns per-episode outcome,
+    steps, team size and losses (so a range split at multiples of `batch_size` and concatenated equals the
+    whole range flown at once)."""
     outcome = np.zeros(episodes, np.int8)
     steps = np.zeros(episodes, np.int64)
     n_start = np.zeros(episodes, np.int64)
     lost = np.zeros(episodes, np.int64)
-    for first in range(0, episodes, batch_size):
-        count = min(batch_size, episodes - first)
-        world = episode_worlds(cfg, seed, first, count, n_pursuers)
-        rows = np.arange(first, first + count)          # episode index of each world still flying
+    for start in range(0, episodes, batch_size):
+        count = min(batch_size, episodes - start)
+        world = episode_worlds(cfg, seed, first + start, count, n_pursuers)
+        rows = np.arange(start, start + count)          # row of each world still flying (episode first + row)
         n_start[rows] = world.alive[:, :-1].sum(axis=1)
         while len(rows):
             view = world.read_only()

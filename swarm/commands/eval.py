@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 
+from swarm.cluster import add_ray_args, open_pool
 from swarm.common import add_scenario_args, load_policy_arg, scenario_from_args
 
 
@@ -23,11 +24,13 @@ def register(subparsers) -> None:
     p.add_argument("--episodes", type=int, default=500, help="episodes to fly")
     p.add_argument("--seed", type=int, default=1000,
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
-    p.add_argument("--batch", type=int, default=500, help="episodes flown at once")
+    p.add_argument("--batch", type=int, default=500,
+                   help="episodes flown at once (with --ray: each batch is one worker's task)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", metavar="DIR", help="run folder for report.json and run.mcap (default runs/eval-<time>)")
     p.add_argument("--no-log", action="store_true", help="write no run folder")
     add_scenario_args(p)
+    add_ray_args(p, "the episodes, --batch at a time per worker")
     p.set_defaults(func=run)
 
 
@@ -35,18 +38,27 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from policies.loader import default_spec
-    from sim.evaluate import evaluate
+    from sim.evaluate import run_episodes, summarise
     from swarm.cli import UserError
 
     if args.episodes < 1:
         raise UserError(f"--episodes {args.episodes}: must be at least 1")
+    if args.batch < 1:
+        raise UserError(f"--batch {args.batch}: must be at least 1")
     cfg = scenario_from_args(args)
     pursuer_spec = args.pursuers or default_spec("pursuers")
     pursuers = load_policy_arg(pursuer_spec, cfg, "pursuers")
     evader = load_policy_arg(args.evader, cfg, "evader")
-    with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
-        report = evaluate(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
-                          progress=bar.update)
+    pool = open_pool(args)
+    episodes = pool.run_episodes if pool is not None else run_episodes
+    try:
+        with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
+            results = episodes(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
+                               progress=bar.update)
+    finally:
+        if pool is not None:
+            pool.close()
+    report = summarise(cfg, results, args.seed)
     body = report.to_dict()
     body["pursuers"], body["evader"] = pursuer_spec, args.evader
     if not args.no_log:

@@ -2,6 +2,7 @@
 
     swarm train --algo gm-td3 --episodes 3000 --seed 0 --out runs/gm-td3-s0
     swarm train --out runs/gm-td3-s0 --resume          # continue a killed run (same result as uninterrupted)
+    swarm train --algo gm-td3 --ray auto --workers 16   # rollouts on a Ray cluster (docs/SCALING.md)
 
 The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `state.pt` (resumable, every
 `checkpoint_every` generations) and actor checkpoints `pursuer.pt` (the champion: elite or TD3 actor, whichever
@@ -13,12 +14,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 
 from sim.config import ConfigError
 from policies.checkpoint import CheckpointError
 from policies.config import ALGOS, TrainConfig
 from policies.train import train
+from swarm.cluster import add_ray_args, open_pool
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -35,6 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--grad-steps", type=int, help="TD3 gradient steps per generation")
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_ray_args(p, "each generation's rollouts (the learner stays in this process)")
     p.set_defaults(func=run)
 
 
@@ -63,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as err:
         raise UserError(str(err)) from None
     out = args.out or Path("runs") / f"{cfg.algo}-s{cfg.seed}"
+    pool = open_pool(args, cfg.torch_threads)
     bar = None
     if not args.no_progress:
         from tqdm import tqdm
@@ -79,14 +84,18 @@ def run(args: argparse.Namespace) -> int:
                         td3=f"{100 * record['charts/success_td3']:.0f}%", refresh=False)
         bar.refresh()
 
+    log = bar.write if bar is not None else print
+    if pool is not None:  # worker replacements: on stderr, and counted in metrics.jsonl (workers/replaced)
+        pool.log = lambda s: bar.write(s, file=sys.stderr) if bar is not None else print(s, file=sys.stderr)
     try:
-        trainer = train(cfg, out, resume=args.resume, progress=progress,
-                        log=(bar.write if bar is not None else print))
+        trainer = train(cfg, out, resume=args.resume, progress=progress, log=log, pool=pool)
     except CheckpointError as err:
         raise UserError(str(err)) from None
     finally:
         if bar is not None:
             bar.close()
+        if pool is not None:
+            pool.close()
     print(f"{out}: {trainer.generation} generations, {trainer.episodes_done} episodes, "
           f"{trainer.env_steps} env steps, {trainer.grad_steps} gradient steps; pursuer policy {out / 'pursuer.pt'}")
     return 0
