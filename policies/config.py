@@ -15,6 +15,7 @@ from typing import Any
 
 from sim.config import ConfigError, ScenarioConfig
 from policies.evolution import EvoConfig
+from policies.imitation import ImitationConfig
 from policies.td3 import TD3Config
 
 ALGOS = ("td3", "ga-td3", "gm-td3")
@@ -45,8 +46,12 @@ class TrainConfig:
     validation_episodes: int = _h(200, "episodes (validation seed) that choose the shipped actor among the elite and the TD3 actor")
     validation_seed: int = _h(10_000, "seed of the validation episodes (held out from training and from test seeds)")
     torch_threads: int = _h(1, "torch intra-op threads (1 measured fastest on 2 shared cores)")
+    init_actor: str = _h("", "not in the paper: where the TD3 actor and every individual start: '' (random), "
+                             "'imitation' (behaviour cloning of the scripted pursuit first, policies.imitation, "
+                             "settings in [imitation]) or the PATH of an actor checkpoint")
     td3: TD3Config = field(default_factory=TD3Config)
     evo: EvoConfig = field(default_factory=EvoConfig)
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
     scenario: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -76,11 +81,12 @@ class TrainConfig:
         data = dict(data)
         td3 = _typed(TD3Config, data.pop("td3", {}), f"{where} [td3]")
         evo = _typed(EvoConfig, data.pop("evo", {}), f"{where} [evo]")
+        imitation = _typed(ImitationConfig, data.pop("imitation", {}), f"{where} [imitation]")
         scenario = data.pop("scenario", {})
         if not isinstance(scenario, dict):
             raise ConfigError(f"{where} [scenario]: expected a table")
-        base = _typed(cls, data, where, skip=("td3", "evo", "scenario"))
-        return dataclasses.replace(base, td3=td3, evo=evo, scenario=dict(scenario))
+        base = _typed(cls, data, where, skip=("td3", "evo", "scenario", "imitation"))
+        return dataclasses.replace(base, td3=td3, evo=evo, imitation=imitation, scenario=dict(scenario))
 
     @classmethod
     def load(cls, path: str | Path) -> "TrainConfig":
@@ -91,11 +97,12 @@ class TrainConfig:
             raise ConfigError(f"{path}: cannot read ({err.strerror})") from None
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML ({err})") from None
-        unknown = set(data) - {"train", "td3", "evo", "scenario"}
+        unknown = set(data) - {"train", "td3", "evo", "imitation", "scenario"}
         if unknown:
-            raise ConfigError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; known: train, td3, evo, scenario")
+            raise ConfigError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; "
+                              f"known: train, td3, evo, imitation, scenario")
         merged = {**data.get("train", {}), "td3": data.get("td3", {}), "evo": data.get("evo", {}),
-                  "scenario": data.get("scenario", {})}
+                  "imitation": data.get("imitation", {}), "scenario": data.get("scenario", {})}
         return cls.from_dict(merged, where=str(path))
 
 

@@ -124,6 +124,15 @@ class Trainer:
         self.grad_steps = 0
         self.fitness = np.zeros(k)
         self.scale = ckpt.action_scale(self.scenario)
+        if cfg.init_actor not in ("", "imitation"):
+            self.warm_start(ckpt.load_actor(cfg.init_actor, self.scenario)[0])
+
+    def warm_start(self, actor: Actor) -> None:
+        """Start the TD3 actor (and its target) and every individual from `actor` (`init_actor`, not in the paper)."""
+        self.pursuer.actor.load_state_dict(actor.state_dict())
+        self.pursuer.actor_target.load_state_dict(actor.state_dict())
+        if self.pop.shape[0]:
+            self.pop[:] = actor_to_flat(actor)[None]
 
     def scenario_for(self, generation: int) -> ScenarioConfig:
         """The scenario of a generation: `speed_ratios`, if given, are cycled through generation by generation."""
@@ -385,8 +394,11 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[
         trainer.load_state_dict(ckpt.load(state_path, kind="train_state"), str(state_path))
         _truncate_metrics(metrics_path, trainer.generation)
         log(f"resumed {out} at generation {trainer.generation} ({trainer.episodes_done} episodes)")
-    elif metrics_path.exists():
-        metrics_path.unlink()
+    else:
+        if metrics_path.exists():
+            metrics_path.unlink()
+        if cfg.init_actor == "imitation":
+            trainer.warm_start(_imitation_actor(trainer, out, log))
     (out / "config.json").write_text(json.dumps(trainer.cfg.to_dict(), indent=2))
     start = time.perf_counter()
     while not trainer.finished:
@@ -403,6 +415,27 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[
     trainer.save_actors(out, champion)
     log(f"champion: {champion[0]} (validation {champion[2]})")
     return trainer
+
+
+def _imitation_actor(trainer: Trainer, out: Path, log: Callable[[str], None]) -> Actor:
+    """Behaviour cloning of the scripted pursuit (`policies.imitation`) against the run's enemy; written to
+    `out/imitation.pt` and reused from there if present (a restarted run does not redo it)."""
+    from policies.imitation import imitate
+
+    path = out / "imitation.pt"
+    if path.exists():
+        log(f"warm start from {path}")
+        return ckpt.load_actor(path, trainer.scenario)[0]
+    evader = trainer.frozen_evader or scripted.evader
+    t0 = time.perf_counter()
+    actor, report = imitate(trainer.scenario, trainer.cfg.imitation, evader=evader,
+                            progress=lambda row: log(f"imitation round {row['round']}: {row['samples']} states, "
+                                                     f"loss {row['loss']:.4f}, learner captured "
+                                                     f"{row['learner_captured']}"))
+    ckpt.save(path, ckpt.actor_payload(actor, "pursuer", trainer.scenario,
+                                       {"imitation": report.rounds, "wall_s": time.perf_counter() - t0}))
+    log(f"imitation: {report.samples} states in {time.perf_counter() - t0:.0f} s -> {path}")
+    return actor
 
 
 def _truncate_metrics(path: Path, generation: int) -> None:
