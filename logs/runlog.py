@@ -165,14 +165,14 @@ class RunLog:
     # -- MAVLink and the link ----------------------------------------------------------------------------
     def log_mavlink(self, raw: bytes, direction: str, sysid: int, t_ns: int | None = None,
                     dialect: str = "ardupilotmega") -> bool:
-        """One raw MAVLink frame exactly as on the wire; t_ns is its receive (or send) time, default now."""
+        """One raw MAVLink frame exactly as on the wire; t_ns is its receive (or send) time, default now. The
+        message's sequence is the frame's seq byte (set by the writer)."""
         ch = self._mavlink.get((sysid, direction))
         if ch is None:
             ch = self._mavlink[(sysid, direction)] = self._mavlink_channel(sysid, direction, dialect)
         if type(raw) is not bytes:
             raw = bytes(raw)
-        seq = raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0)
-        return self._w.write(ch, time.time_ns() if t_ns is None else t_ns, raw, None, seq)
+        return self._w.write_frame(ch, time.time_ns() if t_ns is None else t_ns, raw)
 
     def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
         """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""

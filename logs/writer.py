@@ -18,7 +18,7 @@ exits without a footer or run-end record (the run was cut short).
 `process=False` runs the same sink in a thread of this process instead (no second interpreter; serialisation
 then shares the caller's GIL).
 
-Messages are `write(ready bytes)`, `write_encoded(codec, payload)` with a codec of `logs.encode.CODECS`
+Messages are `write(ready bytes)`, `write_frame(raw MAVLink frame)`, `write_encoded(codec, payload)` with a codec of `logs.encode.CODECS`
 (`json`: a JSON-able body; `log`: (text, time_ns, level, name)), or `write_world(item)`: one world step that
 the sink expands into its messages (`logs.encode.WorldExpander`).
 """
@@ -210,6 +210,19 @@ class McapRunWriter:
         self.enqueued += 1
         queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
                       sequence, data, None))
+        return True
+
+    def write_frame(self, channel_id: int, log_time_ns: int, frame: bytes) -> bool:
+        """Enqueue one raw MAVLink frame (publish time = log time; the writer takes the sequence number from the
+        frame's header). The hot path of a bridge run: one short tuple, nothing derived here."""
+        queue = self._queue
+        n = len(queue)
+        if n >= self._queue_max or self._error is not None or self._closed:
+            return self._drop(channel_id)
+        if n > self.queue_high_water:
+            self.queue_high_water = n
+        self.enqueued += 1
+        queue.append((channel_id, log_time_ns, frame))
         return True
 
     def write_encoded(self, channel_id: int, log_time_ns: int, codec: str, payload: object,

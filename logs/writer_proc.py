@@ -19,9 +19,12 @@ import struct
 import sys
 import time
 
+import zlib
+
+import zstandard
 from mcap.opcode import Opcode
-from mcap.records import MessageIndex
-from mcap.writer import CompressionType, Writer
+from mcap.records import Chunk, ChunkIndex, MessageIndex
+from mcap.writer import CompressionType, IndexType, Writer
 
 from logs.encode import CODECS, WorldExpander
 from logs.schemas import METADATA_END, PROFILE
@@ -44,19 +47,61 @@ class _FastIndex(MessageIndex):
         stream.write(struct.pack(f"<{2 * n}Q", *[v for record in self.records for v in record]))
 
 
+ZSTD_LEVEL = 1     # zstd level of the chunks (mcap's Writer uses 3): half the CPU, about 1.5% larger files
+
+
 class _FastWriter(Writer):
     """mcap's Writer with a cheaper `add_message`: the same record, statistics, chunk time range and message
-    index as `Writer.add_message` (mcap 1.6), with the record packed in one struct call instead of six writes.
-    Falls back to the library's own method where its internals are not the ones expected."""
+    index as `Writer.add_message` (mcap 1.6), with the record packed in one struct call instead of six writes;
+    and chunks closed as `Writer` closes them, compressed with zstd at `zstd_level`. Falls back to the library's
+    own methods where its internals are not the ones expected."""
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, zstd_level: int = ZSTD_LEVEL, **kwargs):
         super().__init__(*args, **kwargs)
         self._chunk_limit = getattr(self, "_Writer__chunk_size", None)
         builder = getattr(self, "_Writer__chunk_builder", None)
         stats = getattr(self, "_Writer__statistics", None)
         self._fast = (builder is not None and stats is not None and self._chunk_limit is not None
                       and hasattr(builder, "record_writer") and hasattr(builder.record_writer, "_buffer")
-                      and hasattr(builder, "message_indices") and hasattr(stats, "channel_message_counts"))
+                      and hasattr(builder, "message_indices") and hasattr(stats, "channel_message_counts")
+                      and all(hasattr(self, f"_Writer__{name}") for name in (
+                          "compression", "enable_crcs", "stream", "record_builder", "index_types",
+                          "chunk_indices", "flush")))
+        self._zstd = zstandard.ZstdCompressor(level=zstd_level)
+
+    def _Writer__finalize_chunk(self):
+        """`Writer.__finalize_chunk` of mcap 1.6 (a Chunk record, then the chunk's message indices, then its
+        chunk index kept for the summary), with this writer's zstd compressor."""
+        cb = getattr(self, "_Writer__chunk_builder", None)
+        if not self._fast or self._Writer__compression != CompressionType.ZSTD:
+            return Writer._Writer__finalize_chunk(self)
+        if not cb or cb.num_messages == 0:
+            return
+        self._Writer__statistics.chunk_count += 1
+        chunk_data = cb.end()
+        compressed = self._zstd.compress(chunk_data)
+        chunk = Chunk(compression="zstd", data=compressed, message_start_time=cb.message_start_time,
+                      message_end_time=cb.message_end_time,
+                      uncompressed_crc=zlib.crc32(chunk_data) if self._Writer__enable_crcs else 0,
+                      uncompressed_size=len(chunk_data))
+        builder, stream = self._Writer__record_builder, self._Writer__stream
+        self._Writer__flush()
+        chunk_start_offset = stream.tell()
+        chunk.write(builder)
+        index = ChunkIndex(message_start_time=chunk.message_start_time, message_end_time=chunk.message_end_time,
+                           chunk_start_offset=chunk_start_offset, chunk_length=builder.count,
+                           message_index_offsets={}, message_index_length=0, compression=chunk.compression,
+                           compressed_size=len(compressed), uncompressed_size=chunk.uncompressed_size)
+        self._Writer__flush()
+        message_index_start = stream.tell()
+        if self._Writer__index_types & IndexType.MESSAGE:
+            for channel_id, message_index in cb.message_indices.items():
+                index.message_index_offsets[channel_id] = message_index_start + builder.count
+                message_index.write(builder)
+        index.message_index_length = builder.count
+        self._Writer__flush()
+        self._Writer__chunk_indices.append(index)
+        cb.reset()
 
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0):
         if not self._fast:
@@ -90,6 +135,11 @@ class _FastWriter(Writer):
 
 
 _COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE}
+
+
+def mavlink_seq(raw: bytes) -> int:
+    """The sequence byte of a MAVLink frame: offset 4 in MAVLink 2 (0xFD), 2 in MAVLink 1 (0 if too short)."""
+    return raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0)
 
 
 class McapSink:
@@ -137,8 +187,12 @@ class McapSink:
         for item in batch:
             kind = item[0]
             if type(kind) is int:
-                channel_id, log_ns, pub_ns, seq, payload, codec = item
-                add(channel_id, log_ns, payload if codec is None else CODECS[codec](payload), pub_ns, seq)
+                if len(item) == 3:           # a raw MAVLink frame (McapRunWriter.write_frame)
+                    channel_id, log_ns, raw = item
+                    add(channel_id, log_ns, raw, log_ns, mavlink_seq(raw))
+                else:
+                    channel_id, log_ns, pub_ns, seq, payload, codec = item
+                    add(channel_id, log_ns, payload if codec is None else CODECS[codec](payload), pub_ns, seq)
                 n += 1
             elif kind == "world":
                 for channel_id, log_ns, pub_ns, seq, data in self._world.expand(item):

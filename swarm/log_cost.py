@@ -7,11 +7,16 @@ the pursuers in a thread of this process, the bridge flying the scripted pursuer
 logged by a `RunLog` as `swarm demo` logs it (raw MAVLink both ways, setpoints, link events, world, observations,
 actions). A lockstep run is compute-bound: the SITL steps as soon as every setpoint is in, so the wall time is
 the work of the SITL, the bridge and the policy, and logging shows up in it: the calls and the feeder thread in
-this process (under its GIL), the writer process wherever no core is idle for it. Rounds alternate without and with logging (same seed, same episode, same ticks).
-Reported per condition: the median wall time from the bridge's first connection to the file being complete
-(`RunLog.close` included: the writer process has finished the file and any Rerun recording), the cost = with /
-without - 1 (target at most 10%), the same cost as the median of each round's ratio to the no-log run flown just
-before it (less sensitive to other jobs on a shared machine), this process's CPU and the writer process's CPU.
+this process (under its GIL), the writer process wherever no core is idle for it.
+
+The conditions (no log, the MCAP log, the log plus a Rerun recording) fly the same episode (same seed, same
+ticks) in rounds, their order rotating from round to round, after one uncounted warm-up round. Reported per
+condition: the median and the best wall time from the bridge's first connection to the file being complete
+(`RunLog.close` included: the writer process has finished the file and any Rerun recording); the cost = with /
+without - 1 as median over median, best over best, and the median of each round's ratio to that round's no-log
+run ("paired": the same minutes, the same load; the headline figure, target at most 10%); and the CPU cost:
+this process's CPU plus the writer process's CPU over the no-log run's CPU (what logging adds on any core; on
+a machine with an idle core the writer's share does not reach the wall time, on a saturated one it does).
 """
 
 from __future__ import annotations
@@ -27,7 +32,7 @@ import time
 from pathlib import Path
 
 TARGET_COST = 0.10
-SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 7
+SEED, N_PURSUERS, TIME_LIMIT_S, ROUNDS = 7, 6, 150.0, 9
 
 
 def _children_cpu_s() -> float:
@@ -73,39 +78,61 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
             "dropped": stats["dropped"], "lost": dict(report.control.lost)}
 
 
+def _cost(with_s: float, without_s: float) -> float:
+    return with_s / without_s - 1.0
+
+
 def run_flight_log_cost(rounds: int = ROUNDS, seed: int = SEED, n_pursuers: int = N_PURSUERS,
-                        time_limit_s: float = TIME_LIMIT_S, rrd: bool = True, progress=None) -> dict:
-    """Alternate rounds without / with logging (and with logging plus a Rerun recording when rrd); the medians
-    and the cost of logging as a fraction of the run's wall time."""
+                        time_limit_s: float = TIME_LIMIT_S, rrd: bool = True, warmup: int = 1,
+                        progress=None) -> dict:
+    """Rounds of the same episode without logging, with the MCAP log, and (rrd) with the log plus a Rerun
+    recording; the conditions' order rotates from round to round, after `warmup` uncounted rounds. Per condition:
+    median and best (minimum) wall time, the cost = with / without - 1 three ways (median over median, best over
+    best, and the median of each round's ratio to that round's no-log run), and the CPU cost: this process's CPU
+    plus the writer process's CPU over the no-log round's CPU, minus 1 (the work logging adds, whether or not a
+    core was idle for it). `cost` (the headline, compared with TARGET_COST) is the paired median for MCAP."""
     from sim.config import ScenarioConfig
 
     cfg = ScenarioConfig(time_limit_s=time_limit_s)
     conditions = ["off", "mcap"] + (["mcap+rrd"] if rrd else [])
     runs: dict[str, list[dict]] = {c: [] for c in conditions}
     with tempfile.TemporaryDirectory(prefix="swarm-bench-logcost-") as tmp:
-        for r in range(rounds):
-            for c in conditions:
+        for r in range(-warmup, rounds):
+            k = r % len(conditions)
+            for c in conditions[k:] + conditions[:k]:
                 path = None if c == "off" else Path(tmp) / f"{c}-{r}.mcap"
                 rrd_path = Path(tmp) / f"{r}.rrd" if c == "mcap+rrd" else None
-                runs[c].append(fly_once(cfg, seed, n_pursuers, path, rrd_path))
+                run = fly_once(cfg, seed, n_pursuers, path, rrd_path)
+                if r >= 0:
+                    runs[c].append(run)
                 if progress:
-                    progress(f"  round {r + 1}/{rounds} {c:9s} {runs[c][-1]['total_s']:.2f} s, "
-                             f"{runs[c][-1]['ticks']} ticks")
-    base = statistics.median(x["total_s"] for x in runs["off"])
+                    progress(f"  {'warm-up' if r < 0 else f'round {r + 1}/{rounds}'} {c:9s} {run['total_s']:.3f} s "
+                             f"wall, CPU {run['cpu_s']:.3f} + writer {run['writer_cpu_s']:.3f} s, {run['ticks']} ticks")
+    off = runs["off"]
+    base, base_best = statistics.median(x["total_s"] for x in off), min(x["total_s"] for x in off)
+    base_cpu = statistics.median(x["cpu_s"] for x in off)
     result = {"seed": seed, "n_pursuers": n_pursuers, "time_limit_s": time_limit_s, "rounds": rounds,
-              "machine": f"{os.cpu_count()} CPUs", "target_cost": TARGET_COST, "conditions": {}}
+              "warmup_rounds": warmup, "machine": f"{os.cpu_count()} CPUs",
+              "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+              "target_cost": TARGET_COST, "conditions": {}}
     for c, xs in runs.items():
-        med = statistics.median(x["total_s"] for x in xs)
+        med, best = statistics.median(x["total_s"] for x in xs), min(x["total_s"] for x in xs)
+        total_cpu = [x["cpu_s"] + x["writer_cpu_s"] for x in xs]
         result["conditions"][c] = {
-            "median_wall_s": med, "median_fly_s": statistics.median(x["fly_s"] for x in xs),
+            "median_wall_s": med, "best_wall_s": best, "median_fly_s": statistics.median(x["fly_s"] for x in xs),
             "median_cpu_s": statistics.median(x["cpu_s"] for x in xs),
             "median_writer_cpu_s": statistics.median(x["writer_cpu_s"] for x in xs),
-            "walls_s": [x["total_s"] for x in xs], "ticks": [x["ticks"] for x in xs],
+            "walls_s": [x["total_s"] for x in xs], "cpus_s": [x["cpu_s"] for x in xs],
+            "writer_cpus_s": [x["writer_cpu_s"] for x in xs], "ticks": [x["ticks"] for x in xs],
             "messages_per_run": xs[0]["written"], "dropped": sum(x["dropped"] for x in xs),
-            "cost": med / base - 1.0,
-            # per round against the no-log run just before it (same moment, same load): robust to a shared machine
-            "cost_paired": statistics.median(x["total_s"] / o["total_s"] for x, o in zip(xs, runs["off"])) - 1.0}
-    result["cost"] = result["conditions"]["mcap"]["cost"]
+            "cost": _cost(med, base), "cost_best": _cost(best, base_best),
+            # per round against that round's no-log run (the same minutes, the same load): robust to a shared machine
+            "cost_paired": statistics.median(_cost(x["total_s"], o["total_s"]) for x, o in zip(xs, off)),
+            # the work logging adds, on any core: (process CPU + writer CPU) / no-log process CPU - 1
+            "cpu_cost": _cost(statistics.median(total_cpu), base_cpu),
+            "cpu_cost_paired": statistics.median(_cost(t, o["cpu_s"]) for t, o in zip(total_cpu, off))}
+    mcap = result["conditions"]["mcap"]
+    result["cost"] = mcap["cost_paired"]
     result["meets_target"] = result["cost"] <= TARGET_COST
     result["same_episode"] = len({x["ticks"] for xs in runs.values() for x in xs}) == 1
     return result
@@ -126,13 +153,18 @@ def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS)
     print(f"logging a lockstep SITL + bridge run (swarm demo's episode: seed {SEED}, {N_PURSUERS} pursuers, "
           f"{TIME_LIMIT_S:g} s limit; {rounds} rounds, conditions alternating)")
     flight = run_flight_log_cost(rounds, progress=print)
-    base = flight["conditions"]["off"]["median_wall_s"]
+    base = flight["conditions"]["off"]
+    print(f"  no log: wall median {base['median_wall_s']:.3f} s, best {base['best_wall_s']:.3f} s; process CPU "
+          f"median {base['median_cpu_s']:.3f} s; load average {', '.join(f'{x:.1f}' for x in flight['load_average'] or [])}")
     for c, r in flight["conditions"].items():
-        print(f"  {c:9s} median {r['median_wall_s']:.3f} s ({r['ticks'][0]} ticks, {r['messages_per_run']} "
-              f"messages logged, {r['dropped']} dropped, process CPU {r['median_cpu_s']:.3f} s, writer process CPU "
-              f"{r['median_writer_cpu_s']:.3f} s)  cost {100 * r['cost']:+.1f}% of {base:.3f} s "
-              f"(paired by round: {100 * r['cost_paired']:+.1f}%)")
-    print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time: "
+        if c == "off":
+            continue
+        print(f"  {c:9s} wall median {r['median_wall_s']:.3f} s ({100 * r['cost']:+.1f}%), best {r['best_wall_s']:.3f} s "
+              f"({100 * r['cost_best']:+.1f}%), paired by round {100 * r['cost_paired']:+.1f}%; CPU {r['median_cpu_s']:.3f}"
+              f" + writer {r['median_writer_cpu_s']:.3f} s ({100 * r['cpu_cost']:+.1f}%, paired "
+              f"{100 * r['cpu_cost_paired']:+.1f}%); {r['ticks'][0]} ticks, {r['messages_per_run']} messages, "
+              f"{r['dropped']} dropped")
+    print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time (paired median): "
           + ("meets" if flight["meets_target"] else "misses") + f" the {100 * TARGET_COST:.0f}% target"
           + ("" if flight["same_episode"] else " (note: the rounds did not fly the same number of ticks)"))
     return {**rates, "flight_logging_cost": flight}

@@ -83,3 +83,38 @@ def test_message_index_record_as_the_mcap_library_writes_it():
         MessageIndex(5, records).write(want)
         _FastIndex(5, records).write(got)
         assert got.end() == want.end()
+
+
+def test_fast_writer_writes_the_mcap_library_file():
+    """_FastWriter (packed message records, fast message index, its own chunk closing) at mcap's zstd level 3 writes
+    the same bytes as mcap's Writer; at the level the log uses the same messages read back."""
+    import io
+
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    from logs.writer_proc import ZSTD_LEVEL, _FastWriter
+
+    rng = np.random.default_rng(4)
+    messages = [(int(rng.integers(1, 4)), 10**18 + int(t), rng.bytes(int(rng.integers(0, 300))), int(s))
+                for t, s in zip(np.sort(rng.integers(0, 10**9, 20_000)), rng.integers(0, 256, 20_000))]
+
+    def write(cls, **kw) -> bytes:
+        out = io.BytesIO()
+        w = cls(out, chunk_size=64 * 1024, compression=CompressionType.ZSTD, **kw)
+        w.start(profile="swarm", library="test")
+        for c in (1, 2, 3):
+            w.register_channel(f"/t{c}", "raw", 0)
+        for k, (channel, t, data, seq) in enumerate(messages):
+            w.add_message(channel, t, data, t, seq)
+            if k % 7000 == 0:
+                w.flush()
+        w.finish()
+        return out.getvalue()
+
+    fast = write(_FastWriter, zstd_level=3)
+    assert fast == write(Writer)
+    packed = write(_FastWriter, zstd_level=ZSTD_LEVEL)
+    read = [(c.id, m.log_time, m.data, m.sequence) for _, c, m in
+            make_reader(io.BytesIO(packed)).iter_messages(log_time_order=False)]
+    assert read == [(c, t, d, s) for c, t, d, s in messages]
