@@ -38,10 +38,11 @@ def rendezvous_points(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, U, 2] ENU position of each pursuer's slot (m)."""
     angle = slot_angles(world)
     points = np.empty(angle.shape + (2,))
-    points[..., 0] = np.cos(angle)
-    points[..., 1] = np.sin(angle)
-    points *= cfg.encircle_radius_m
-    points += world.pos_m[:, -1:, :]
+    for axis, trig in enumerate((np.cos, np.sin)):  # enemy + R (cos, sin): one axis at a time (no pair loops)
+        coord = points[..., axis]
+        trig(angle, out=coord)
+        coord *= cfg.encircle_radius_m
+        coord += world.pos_m[:, -1:, axis]
     return points
 
 

@@ -11,7 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim.frames import wrap_pi
 from sim.world import World
+
+_TWO_PI = 2 * np.pi
 
 
 @dataclass(frozen=True)
@@ -19,12 +22,21 @@ class Geometry:
     """Offsets and distances from every agent i to every object j (agents 0..A-1, then NFZs), ENU metres."""
 
     n_agents: int
-    dx_m: np.ndarray         # [B, A, A+K] x[j] - x[i] (NFZ: its centre)
-    dy_m: np.ndarray         # [B, A, A+K] y[j] - y[i]
+    offset_m: np.ndarray     # [2, B, A, A+K] (x, y)[j] - (x, y)[i] (NFZ: its centre)
     dist_m: np.ndarray       # [B, A, A+K] agents: |pos[j] - pos[i]| (inf on the diagonal and for agents not
                              # alive); NFZs: distance to the edge, |pos - centre| - radius (negative inside,
                              # inf for absent NFZs)
     centre_dist_m: np.ndarray  # [B, A, A+K] distance to the object's centre (agents: same as dist_m)
+
+    @property
+    def dx_m(self) -> np.ndarray:
+        """[B, A, A+K] view: x[j] - x[i]."""
+        return self.offset_m[0]
+
+    @property
+    def dy_m(self) -> np.ndarray:
+        """[B, A, A+K] view: y[j] - y[i]."""
+        return self.offset_m[1]
 
     @property
     def agent_dist_m(self) -> np.ndarray:
@@ -37,42 +49,59 @@ class Geometry:
         return self.dist_m[:, :, self.n_agents:]
 
 
+def wrap_pi_fast(angle_rad: np.ndarray) -> np.ndarray:
+    """`sim.frames.wrap_pi` of an array, bit for bit, without the slow floating-point remainder on large arrays.
+
+    For angles in [-3 pi, 3 pi) the remainder of angle + pi by 2 pi is angle + pi plus one of 2 pi, 0, -2 pi; the
+    branch is picked by comparison and the sum rounds exactly as the remainder's does. Small arrays (where the
+    extra calls cost more than they save) and anything outside that range go through `wrap_pi`.
+    """
+    if angle_rad.size < 64:
+        return wrap_pi(angle_rad)
+    a = angle_rad + np.pi
+    if not np.logical_and.reduce(np.abs(a - np.pi) < 3 * np.pi, axis=None):  # also catches NaN and inf
+        return wrap_pi(angle_rad)
+    shift = np.subtract(a < 0.0, a >= _TWO_PI, dtype=np.float64)                  # +1, 0, -1
+    shift *= _TWO_PI
+    a += shift
+    a -= np.pi
+    return a
+
+
 @functools.lru_cache(maxsize=32)
-def _eye(n: int) -> np.ndarray:
-    eye = np.eye(n, dtype=bool)[None]
-    eye.flags.writeable = False
-    return eye
+def _off_diagonal(n: int) -> np.ndarray:
+    """[1, n, n] bool, False on the diagonal (read-only)."""
+    mask = ~np.eye(n, dtype=bool)[None]
+    mask.flags.writeable = False
+    return mask
 
 
 def geometry(world: World) -> Geometry:
     B, A = world.alive.shape
     K = world.nfz_radius_m.shape[1]
-    x, y = world.pos_m[..., 0], world.pos_m[..., 1]                  # [B, A]
-    dx = np.empty((B, A, A + K))
-    dy = np.empty((B, A, A + K))
-    np.subtract(x[:, None, :], x[:, :, None], out=dx[:, :, :A])
-    np.subtract(y[:, None, :], y[:, :, None], out=dy[:, :, :A])
-    np.subtract(world.nfz_center_m[:, None, :, 0], x[:, :, None], out=dx[:, :, A:])
-    np.subtract(world.nfz_center_m[:, None, :, 1], y[:, :, None], out=dy[:, :, A:])
-    centre = np.sqrt(dx * dx + dy * dy)
+    pos = world.pos_m.transpose(2, 0, 1)                                             # [2, B, A] (x, y)
+    objects = np.concatenate((world.pos_m, world.nfz_center_m), axis=1).transpose(2, 0, 1)  # [2, B, A+K]
+    # (broadcasts with the x/y axis first: numpy's inner loop then runs over objects, not over a pair)
+    offset = objects[:, :, None, :] - pos[..., None]                                 # [2, B, A, A+K]
+    square = offset * offset
+    centre = np.add(square[0], square[1])                                            # dx*dx + dy*dy
+    np.sqrt(centre, out=centre)
+    # agent pairs: inf on the diagonal and where either agent is not alive (added: x + 0 is x, x + inf is inf)
+    pair_ok = world.alive[:, None, :] & world.alive[:, :, None]
+    pair_ok &= _off_diagonal(A)
+    centre[:, :, :A] += np.where(pair_ok, 0.0, np.inf)
+    # NFZs: distance to the edge, inf for absent ones (x - (-inf) is inf)
     dist = centre.copy()
-    invalid = ~(world.alive[:, None, :] & world.alive[:, :, None])
-    invalid |= _eye(A)
-    agent = dist[:, :, :A]
-    agent[invalid] = np.inf
-    centre[:, :, :A] = agent
-    nfz = dist[:, :, A:]
-    nfz -= world.nfz_radius_m[:, None, :]
-    nfz[~np.broadcast_to(world.nfz_present[:, None, :], nfz.shape)] = np.inf
-    return Geometry(A, dx, dy, dist, centre)
+    dist[:, :, A:] -= np.where(world.nfz_present, world.nfz_radius_m, -np.inf)[:, None]
+    return Geometry(A, offset, dist, centre)
 
 
 def without_agents(geom: Geometry, gone: np.ndarray) -> Geometry:
     """The same geometry with the agents in `gone` [B, A] removed (their pair distances set to inf)."""
     A = geom.n_agents
-    pair_gone = gone[:, None, :] | gone[:, :, None]
+    pair_gone = np.where(gone[:, None, :] | gone[:, :, None], np.inf, 0.0)
     dist = geom.dist_m.copy()
-    dist[:, :, :A][pair_gone] = np.inf
+    dist[:, :, :A] += pair_gone
     centre = geom.centre_dist_m.copy()
-    centre[:, :, :A][pair_gone] = np.inf
-    return Geometry(A, geom.dx_m, geom.dy_m, dist, centre)
+    centre[:, :, :A] += pair_gone
+    return Geometry(A, geom.offset_m, dist, centre)

@@ -12,10 +12,12 @@ fields `post_dist` / `post_bearing`), so a learned policy and the scripted one p
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
+from sim.geometry import wrap_pi_fast
 from sim.world import World
 
 RING_FRAC = 0.5
@@ -28,38 +30,50 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, U, 2] ENU guard post of each pursuer slot (m); dead or absent slots get a post too (ignore it)."""
     U = world.n_pursuer_slots
     B = world.batch_size
-    pos = world.pos_m[:, :U]
     alive = world.alive[:, :U]
     ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
     pa = world.pa_center_m
     pa_r = world.pa_radius_m[:, None]
-    threat = world.pos_m[:, -1] - pa
-    D = np.hypot(threat[:, 0], threat[:, 1])[:, None]                                # [B, 1]
-    phi_e = np.arctan2(threat[:, 1], threat[:, 0])[:, None]                          # [B, 1]
+    rel_x = world.pos_m[..., 0] - pa[:, 0:1]                                         # [B, A] from the PA
+    rel_y = world.pos_m[..., 1] - pa[:, 1:2]
+    polar = np.arctan2(rel_y, rel_x)                                                 # [B, A] bearings
+    D = np.hypot(rel_x[:, -1:], rel_y[:, -1:])                                       # [B, 1]
+    phi_e = polar[:, -1:]                                                            # [B, 1]
 
-    n = alive.sum(axis=1, keepdims=True)                                             # [B, 1]
-    nf = np.maximum(n, 1).astype(float)
-    ring = np.clip(pa_r + (D - pa_r) * (RING_FRAC / ratio), pa_r + RING_MIN_M, pa_r + RING_MAX_M)
+    n = np.maximum(np.add.reduce(alive, 1, keepdims=True), 1)                        # [B, 1], at least 1
+    nf = n.astype(float)
+    ring = np.minimum(np.maximum(pa_r + (D - pa_r) * (RING_FRAC / ratio), pa_r + RING_MIN_M), pa_r + RING_MAX_M)
     arc = min(ARC_BASE_RAD * ratio, 2 * np.pi)
-    k = np.arange(U)
+    k = _arange(U)
     # post angles relative to the enemy's bearing, in angular order (a full ring wraps: still a cyclic order)
     if arc >= 2 * np.pi - 1e-6:
-        post_rel = wrap_pi((2 * np.pi / nf) * k)                                     # [B, U]
+        post_rel = wrap_pi_fast((2 * np.pi / nf) * k)                                # [B, U]
     else:
         post_rel = (arc / np.maximum(nf - 1, 1)) * k - (arc / 2) * (nf > 1)
     # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
-    rel_p = pos - pa[:, None]
-    bearing = wrap_pi(np.arctan2(rel_p[..., 1], rel_p[..., 0]) - phi_e)               # [B, U]
+    bearing = wrap_pi_fast(polar[:, :U] - phi_e)                                     # [B, U]
     rank = np.argsort(np.argsort(np.where(alive, bearing, np.inf), axis=1, kind="stable"), axis=1, kind="stable")
-    shifts = k[:, None, None]                                                        # [S, 1, 1]
-    cand = (rank[None] + shifts) % np.maximum(n, 1)[None]                            # [S, B, U] post index
-    ang = post_rel.ravel()[cand + (np.arange(B) * U)[None, :, None]]                 # [S, B, U]
-    cost = (np.where(alive[None], wrap_pi(bearing[None] - ang), 0.0) ** 2).sum(axis=2)   # [S, B]
-    cost[k[:, None] >= n[None, :, 0]] = np.inf
-    my_ang = ang[np.argmin(cost, axis=0), np.arange(B)] + phi_e                      # [B, U]
+    cand = rank[None] + k[:, None, None]                                             # [S, B, U] post index
+    cand %= n[None]
+    cand += (_arange(B) * U)[None, :, None]
+    ang = post_rel.reshape(-1)[cand]                                                 # [S, B, U]
+    error = wrap_pi_fast(bearing[None] - ang)
+    error *= error
+    cost = np.add.reduce(np.where(alive[None], error, 0.0), 2)                       # [S, B]
+    cost[k[:, None] >= n[None, :, 0]] = np.inf       # only n rotations (n = 0 counts as 1: all costs are 0)
+    my_ang = ang[np.argmin(cost, axis=0), _arange(B)] + phi_e                        # [B, U]
     out = np.empty((B, U, 2))
-    out[..., 0] = np.cos(my_ang)
-    out[..., 1] = np.sin(my_ang)
-    out *= ring[..., None]
-    out += pa[:, None]
+    for axis, trig in enumerate((np.cos, np.sin)):  # pa + ring (cos, sin): one axis at a time (no pair loops)
+        coord = out[..., axis]
+        trig(my_ang, out=coord)
+        coord *= ring
+        coord += pa[:, axis:axis + 1]
     return out
+
+
+@functools.lru_cache(maxsize=64)
+def _arange(n: int) -> np.ndarray:
+    """np.arange(n), read-only (cached)."""
+    a = np.arange(n)
+    a.flags.writeable = False
+    return a

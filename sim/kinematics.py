@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim.frames import wrap_pi
+from sim.geometry import wrap_pi_fast
 
 
 def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
@@ -16,7 +16,7 @@ def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
     Returns (pos', speed', heading') with heading wrapped to [-pi, pi).
     """
     speed = np.minimum(np.maximum(speed_m_s + accel_m_s2 * dt_s, speed_min_m_s), speed_max_m_s)
-    heading = wrap_pi(heading_rad + heading_rate_rad_s * dt_s)
+    heading = wrap_pi_fast(np.asarray(heading_rad + heading_rate_rad_s * dt_s))
     step_m = speed * dt_s
     pos = np.empty(np.broadcast_shapes(pos_m.shape, step_m.shape + (2,)))
     pos[..., 0] = step_m * np.cos(heading)

@@ -23,12 +23,13 @@ The first 16 values are unchanged, so `obs[..., :PAPER_OBS_DIM]` is the paper's 
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.encircle import rendezvous_points
-from sim.frames import wrap_pi
-from sim.geometry import Geometry, geometry
+from sim.geometry import Geometry, geometry, wrap_pi_fast
 from sim.guard import guard_posts
 from sim.sensing import N_TRACK_SLOTS, radar
 from sim.world import World, speed_limits
@@ -73,48 +74,59 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     geom = geometry(world) if geom is None else geom
     tracks = radar(world, geom, cfg)
     _, v_max = speed_limits(cfg, world.n_agents)
-    B, A = world.speed_m_s.shape
+    B, A = world.alive.shape
     pos, heading, speed = world.pos_m, world.heading_rad, world.speed_m_s
-    # target of each UAV: the enemy for pursuers, the nearest alive pursuer for the enemy
-    nearest = np.argmin(np.where(world.alive[:, :-1], geom.dist_m[:, -1, :A - 1], np.inf), axis=1)   # [B]
-    rows = np.arange(B)
-    target_pos = np.empty_like(pos)
-    target_pos[:, :-1] = pos[:, -1:]
-    target_pos[:, -1] = pos[rows, nearest]
-    target_heading = np.empty_like(heading)
-    target_heading[:, :-1] = heading[:, -1:]
-    target_heading[:, -1] = heading[rows, nearest]
-    target_speed = np.empty_like(speed)
-    target_speed[:, :-1] = speed[:, -1:]
-    target_speed[:, -1] = speed[rows, nearest]
-    # relative vectors [B, A, 4, 2]: goal, PA centre, target, guard post (the enemy has none: zeros)
-    rel = np.zeros((B, A, 4, 2))
-    rel[:, :-1, 0] = rendezvous_points(world, cfg)
-    rel[:, -1, 0] = world.pa_center_m
-    rel[:, :, 1] = world.pa_center_m[:, None]
-    rel[:, :, 2] = target_pos
-    rel[:, :-1, 3] = guard_posts(world, cfg)
-    rel[:, -1, 3] = pos[:, -1]
-    rel -= pos[:, :, None]
-    dist = np.hypot(rel[..., 0], rel[..., 1]) * (1.0 / cfg.diagonal_m)                          # [B, A, 4]
-    ang = np.arctan2(rel[..., 1], rel[..., 0])                                                  # [B, A, 4]
-    beta = wrap_pi(heading[..., None] - ang) * (1.0 / np.pi)
-    beta[:, -1, 3] = 0.0
+    # target of each UAV: the enemy for pursuers, the nearest alive pursuer for the enemy (the geometry puts
+    # pursuers that are not alive at infinity)
+    nearest = np.argmin(geom.dist_m[:, -1, :A - 1], axis=1)                                        # [B]
+    target = _target_base(B, A).copy()                                                             # [B, A] flat
+    target[:, -1] += nearest
+    pos_xy = pos.transpose(2, 0, 1)                                                                # [2, B, A]
+    target_pos = pos_xy.reshape(2, -1)[:, target]                                                  # [2, B, A]
+    target_heading = heading.reshape(-1)[target]
+    target_speed = speed.reshape(-1)[target]
+    # relative vectors [2 (x, y), B, A, 4]: goal, PA centre, target, guard post (the enemy has none: zeros)
+    pa = world.pa_center_m.T                                                                       # [2, B]
+    rel = np.empty((2, B, A, 4))
+    rel[:, :, :-1, 0] = rendezvous_points(world, cfg).transpose(2, 0, 1)
+    rel[:, :, -1, 0] = pa
+    rel[:, :, :, 1] = pa[..., None]
+    rel[:, :, :, 2] = target_pos
+    rel[:, :, :-1, 3] = guard_posts(world, cfg).transpose(2, 0, 1)
+    rel[:, :, -1, 3] = pos_xy[:, :, -1]
+    rel -= pos_xy[..., None]
+    rx, ry = rel                                                                                   # [B, A, 4]
+    ang = np.arctan2(ry, rx)                                                                       # [B, A, 4]
+    polar = np.empty((B, A, 4, 2))                          # (distance / diagonal, bearing / pi) of the four
+    dist = polar[..., 0]
+    np.multiply(rx, rx, out=dist)
+    dist += ry * ry
+    np.sqrt(dist, out=dist)
+    dist *= 1.0 / cfg.diagonal_m
+    np.multiply(wrap_pi_fast(heading[..., None] - ang), 1.0 / np.pi, out=polar[..., 1])
+    polar[:, -1, 3] = 0.0
 
     obs = np.empty((B, A, OBS_DIM), dtype=np.float32)
-    obs[..., 0] = pos[..., 0] / cfg.width_m
-    obs[..., 1] = pos[..., 1] / cfg.height_m
-    obs[..., 2] = speed / v_max
-    obs[..., 3] = heading / np.pi
-    obs[..., 4] = dist[..., 0]
-    obs[..., 5] = beta[..., 0]
-    obs[..., 6:PAPER_OBS_DIM:2] = tracks.dist_m / cfg.radar_range_m
-    obs[..., 7:PAPER_OBS_DIM:2] = tracks.bearing_rad / np.pi
+    np.divide(pos, (cfg.width_m, cfg.height_m), out=obs[..., 0:2])
+    np.divide(speed, v_max, out=obs[..., 2])
+    np.divide(heading, np.pi, out=obs[..., 3])
+    obs[..., 4:6] = polar[:, :, 0]
+    np.divide(tracks.dist_m, cfg.radar_range_m, out=obs[..., 6:PAPER_OBS_DIM:2])
+    np.divide(tracks.bearing_rad, np.pi, out=obs[..., 7:PAPER_OBS_DIM:2])
     extra = obs[..., PAPER_OBS_DIM:]
-    extra[..., 0:4] = np.stack([dist[..., 1], beta[..., 1], dist[..., 2], beta[..., 2]], axis=-1)
-    extra[..., 4] = wrap_pi(target_heading - ang[..., 2]) / np.pi
-    extra[..., 5] = target_speed / v_max
-    extra[..., 6] = dist[..., 3]
-    extra[..., 7] = beta[..., 3]
+    extra[..., 0:4] = polar[:, :, 1:3].reshape(B, A, 4)    # PA (dist, bearing), target (dist, bearing)
+    np.divide(wrap_pi_fast(target_heading - ang[..., 2]), np.pi, out=extra[..., 4])
+    np.divide(target_speed, v_max, out=extra[..., 5])
+    extra[..., 6:8] = polar[:, :, 3]
     obs *= world.alive[..., None]
     return obs
+
+
+@functools.lru_cache(maxsize=64)
+def _target_base(B: int, A: int) -> np.ndarray:
+    """[B, A] int64 flat index into [B * A] of each world's enemy, and for the enemy itself of its world's first
+    agent (the caller adds the nearest pursuer's index); read-only."""
+    base = np.arange(B, dtype=np.int64)[:, None] * A + np.full(A, A - 1)
+    base[:, -1] -= A - 1
+    base.flags.writeable = False
+    return base

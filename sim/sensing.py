@@ -11,6 +11,7 @@ Comms: a pursuer hears up to `comm_max_neighbours` nearest alive teammates withi
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,31 +32,45 @@ class RadarTracks:
 
 
 def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
-    n_agents = world.n_agents
-    hx = np.cos(world.heading_rad)[:, :, None]
+    B, n_agents = world.alive.shape
+    n_obj = geom.dist_m.shape[2]
+    hx = np.cos(world.heading_rad)[:, :, None]                                                     # [B, A, 1]
     hy = np.sin(world.heading_rad)[:, :, None]
-    dx, dy = geom.dx_m, geom.dy_m                                                                  # [B, A, A+K]
-    forward = dx * hx + dy * hy
+    dx, dy = geom.offset_m                                                                         # [B, A, A+K]
+    forward = dx * hx
+    forward += dy * hy
     # Inside the fan: the angle off the nose is at most the half-angle, i.e. cos(off) >= cos(half). An NFZ is
     # seen at its nearest edge point, which lies along the bearing to its centre.
-    seen = (geom.dist_m <= cfg.radar_range_m) & (forward >= geom.centre_dist_m * np.cos(cfg.radar_half_angle_rad))
+    seen = forward >= geom.centre_dist_m * np.cos(cfg.radar_half_angle_rad)
+    seen &= geom.dist_m <= cfg.radar_range_m
     seen &= world.alive[:, :, None]
     key = np.where(seen, geom.dist_m, np.inf)
-    n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, key.shape[2])
+    n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, n_obj)
     order = np.argsort(key, axis=2, kind="stable")[:, :, :n_keep]
-    rows = np.arange(key.shape[0])[:, None, None], np.arange(n_agents)[None, :, None]
-    d = key[rows[0], rows[1], order]
+    flat = order + _row_starts(B * n_agents, n_obj).reshape(B, n_agents, 1)                       # into [B*A*(A+K)]
+    d = key.reshape(-1)[flat]
     valid = d < np.inf
-    d = np.where(valid, np.maximum(d, 0.0), 0.0)
-    fwd = forward[rows[0], rows[1], order]
-    ox, oy = dx[rows[0], rows[1], order], dy[rows[0], rows[1], order]
-    left = ox * hy - oy * hx                         # = -(h x d): positive when the object is to the right
-    b = np.where(valid, np.arctan2(left, fwd), 0.0)  # beta = alpha - phi
-    is_nfz = valid & (order >= n_agents)
+    ox, oy = dx.reshape(-1)[flat], dy.reshape(-1)[flat]                                            # [B, A, n]
+    # beta = alpha - phi: the angle of the object's offset in the body frame, negated (positive to the right);
+    # ox * hy - oy * hx = -(h x d)
+    b = np.arctan2(ox * hy - oy * hx, forward.reshape(-1)[flat])
+    b *= valid
+    d = np.where(valid, d, 0.0)
+    np.maximum(d, 0.0, out=d)
+    is_nfz = order >= n_agents
+    is_nfz &= valid
     if n_keep < N_TRACK_SLOTS:  # fewer trackable objects (or tracks) than slots: pad with zeros
         pad = [(0, 0), (0, 0), (0, N_TRACK_SLOTS - n_keep)]
         d, b, valid, is_nfz = (np.pad(x, pad) for x in (d, b, valid, is_nfz))
     return RadarTracks(d, b, valid, is_nfz)
+
+
+@functools.lru_cache(maxsize=64)
+def _row_starts(rows: int, width: int) -> np.ndarray:
+    """[rows, 1] int64: flat index of the first element of each row of a [rows, width] array (read-only)."""
+    starts = (np.arange(rows, dtype=np.int64) * width)[:, None]
+    starts.flags.writeable = False
+    return starts
 
 
 def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -66,5 +81,6 @@ def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple
     dist = geom.dist_m[:, :U, :U]
     key = np.where(dist <= cfg.comm_range_m, dist, np.inf)
     order = np.argsort(key, axis=2, kind="stable")[:, :, :m]
-    valid = key[np.arange(key.shape[0])[:, None, None], np.arange(U)[None, :, None], order] < np.inf
+    B = key.shape[0]
+    valid = key.reshape(-1)[order + _row_starts(B * U, U).reshape(B, U, 1)] < np.inf
     return order, valid
