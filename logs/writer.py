@@ -2,7 +2,7 @@
 
 The caller's side is cheap and never waits: each call appends one tuple of plain data (ready bytes, a JSON body,
 a log line's fields, or a world step's copied rows) to a bounded in-process queue. A feeder thread pickles what
-has queued (every 20 ms) and writes it to a pipe; a separate writer process (forked from the run at open, or
+has queued (every 100 ms) and writes it to a pipe; a separate writer process (forked from the run at open, or
 `python -m logs.writer_proc`) turns it into JSON, Foxglove protobuf and MCAP records, compresses the chunks
 (zstd) and writes the file. So the serialisation and compression run on another interpreter, not under the
 control loop's GIL.
@@ -43,11 +43,12 @@ from logs.errors import LogError
 
 _STOP = ("stop",)
 _HEADER = struct.Struct("<I")
-_FEED_INTERVAL_S = 0.02
+_FEED_INTERVAL_S = 0.1        # how often the feeder sends what has queued (close() sends at once)
 _PIPE_BYTES = 1 << 20
 # The writer needs no BLAS/OpenMP thread pools (starting them costs CPU the run could use).
 _ONE_THREAD = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 WRITER_NICE = 5          # the writer process runs at a lower priority than the run (see logs.writer_proc)
+WRITER_SCHED_BATCH = True
 START = "fork" if hasattr(os, "fork") else "exec"   # how the writer process starts (see _fork_writer)
 
 
@@ -125,6 +126,7 @@ class McapRunWriter:
         self._error: BaseException | str | None = None
         self._closed = False
         self._pid: int | None = None
+        self._wake = threading.Event()           # set by close(): the feeder sends what is left at once
         if process:
             self._start_process(file)
             target = self._feed
@@ -143,7 +145,7 @@ class McapRunWriter:
         except (ImportError, OSError):
             pass
         fds = (data_r, result_w, file.fileno())
-        config = {**self._config, "nice": WRITER_NICE}
+        config = {**self._config, "nice": WRITER_NICE, "sched_batch": WRITER_SCHED_BATCH}
         try:
             if START == "fork":
                 self._pid = _fork_writer(fds, config, close_in_child=(data_w, result_r))
@@ -261,6 +263,7 @@ class McapRunWriter:
                                                  "dropped_by_topic": json.dumps(dict(self.dropped_by_topic),
                                                                                 sort_keys=True)}))
         self._queue.append(_STOP)
+        self._wake.set()
         self._thread.join()
         if self._pid is not None:
             self._finish_process()
@@ -291,12 +294,13 @@ class McapRunWriter:
 
     # -- producer-side threads -------------------------------------------------------------------------
     def _feed(self) -> None:
-        """Move what has queued to the writer process, a batch at a time (pickled, length-prefixed)."""
-        queue, fd = self._queue, self._data_fd
+        """Move what has queued to the writer process, a batch at a time (pickled, length-prefixed), every
+        _FEED_INTERVAL_S or at once when close() wakes it."""
+        queue, fd, wake = self._queue, self._data_fd, self._wake
         pop = queue.popleft
         while True:
             if not queue:
-                time.sleep(_FEED_INTERVAL_S)
+                wake.wait(_FEED_INTERVAL_S)
                 continue
             batch = [pop() for _ in range(len(queue))]
             stop = batch[-1] is _STOP
@@ -311,7 +315,7 @@ class McapRunWriter:
                 return
             if stop:
                 return
-            time.sleep(_FEED_INTERVAL_S)
+            wake.wait(_FEED_INTERVAL_S)
 
     def _run_sink(self) -> None:
         """process=False: the sink in this thread."""

@@ -274,10 +274,16 @@ def main(argv: list[str]) -> int:
     data_fd, result_fd, file_fd = (int(a) for a in argv[:3])
     config = json.loads(argv[3])
     nice = int(config.pop("nice", 0))
+    batch_policy = bool(config.pop("sched_batch", False))
     try:                                 # the control loop comes first where CPUs are short
         os.nice(nice)
     except OSError:
         pass
+    if batch_policy and hasattr(os, "SCHED_BATCH"):
+        try:                             # no wake-up preemption: a waking writer does not cut into the run's slice
+            os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        except OSError:
+            pass
     result = os.fdopen(result_fd, "w")
     sink = None
     try:
