@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from swarm.cluster import add_ray_args, open_pool
 from swarm.common import add_scenario_args, load_policy_arg, scenario_from_args
@@ -51,6 +52,10 @@ def run(args: argparse.Namespace) -> int:
     evader = load_policy_arg(args.evader, cfg, "evader")
     pool = open_pool(args)
     episodes = pool.run_episodes if pool is not None else run_episodes
+    batches = -(-args.episodes // args.batch)
+    if pool is not None and batches < pool.n_workers:
+        print(f"ray: {batches} batch(es) of up to {args.batch} episodes for {pool.n_workers} workers; pass a "
+              f"smaller --batch to use them all", file=sys.stderr)
     try:
         with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
             results = episodes(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,

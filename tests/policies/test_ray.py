@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -35,13 +36,21 @@ CONFIG = dict(algo="gm-td3", evader="td3", episodes=22, worlds_per_individual=2,
 
 @pytest.fixture(scope="module")
 def cluster():
-    os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
-    temp = tempfile.mkdtemp(prefix="ray-", dir="/tmp")
-    ray.init(num_cpus=2, include_dashboard=False, _temp_dir=temp, logging_level="WARNING",
-             configure_logging=False, log_to_driver=False)
-    yield ray.get_runtime_context().gcs_address
-    ray.shutdown()
-    shutil.rmtree(temp, ignore_errors=True)
+    """A local cluster of 2 CPUs, its files (sockets, logs) in a temp folder, its auth token in the environment,
+    no usage statistics; its address (subprocesses join it as drivers)."""
+    temp = tempfile.mkdtemp(prefix="ray-", dir="/tmp")       # short: Ray's socket paths have a length limit
+    env = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": secrets.token_hex(32)}   # no ~/.ray/auth_token
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        ray.init(num_cpus=2, include_dashboard=False, _temp_dir=temp, logging_level="WARNING",
+                 configure_logging=False, log_to_driver=False)
+        yield ray.get_runtime_context().gcs_address
+    finally:
+        ray.shutdown()
+        for k, v in saved.items():
+            os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+        shutil.rmtree(temp, ignore_errors=True)
 
 
 def _metrics(run: Path) -> list[dict]:
