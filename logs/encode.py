@@ -27,7 +27,6 @@ from logs import foxglove_wire as wire
 from logs import schemas as S
 from logs.frame import WorldFrame
 from sim.observe import observe
-from sim.world import World
 
 _ENCODE = json.JSONEncoder(separators=(",", ":"), check_circular=False).encode
 
@@ -76,7 +75,7 @@ class WorldExpander:
     def __init__(self, channel_of):
         self._ch = channel_of            # topic -> channel id
         self._static: tuple | None = None
-        self._present: np.ndarray | None = None
+        self._present: bytes | None = None   # the last frame's `present` flags
         self.cfg = None                  # the run's ScenarioConfig (a `config` item), for obs computed here
         self._pending: list[tuple] = []  # (frame, t_ns, stamp) whose observations are computed here, in a batch
 
@@ -88,12 +87,14 @@ class WorldExpander:
         key = _static_key(frame)
         static = key != self._static or any(ev.kind == "episode_start" for ev in events)
         self._static = key
-        gone = [] if self._present is None else np.flatnonzero(self._present & ~frame.present).tolist()
-        self._present = frame.present
-        out.append((ch(S.T_SCENE), t_ns, t_ns, step,
-                    wire.scene_update(frame, t_ns, size_m[0], size_m[1], static=static, deleted=gone)))
-        out.append((ch(S.T_POSES), t_ns, t_ns, step, wire.poses_in_frame(frame, t_ns)))
-        out.append((ch(S.T_TRANSFORMS), t_ns, t_ns, step, wire.frame_transforms(frame, t_ns)))
+        present = frame.present.tobytes()
+        gone = [] if self._present is None or present == self._present else \
+            np.flatnonzero(np.frombuffer(self._present, bool) & ~frame.present).tolist()
+        self._present = present
+        scene, poses, transforms = wire.step_messages(frame, t_ns, size_m[0], size_m[1], static=static, deleted=gone)
+        out.append((ch(S.T_SCENE), t_ns, t_ns, step, scene))
+        out.append((ch(S.T_POSES), t_ns, t_ns, step, poses))
+        out.append((ch(S.T_TRANSFORMS), t_ns, t_ns, step, transforms))
         for ev in events:
             text = ev.text()
             body = {"sim_time_s": ev.sim_time_s, "step": step, "world_index": frame.world_index,
@@ -124,7 +125,7 @@ class WorldExpander:
         if not self._pending:
             return []
         frames = [p[0] for p in self._pending]
-        obs = observe(World.concat([f.to_world() for f in frames]), self.cfg)
+        obs = observe(WorldFrame.stack(frames), self.cfg)
         ch = self._ch(S.T_OBSERVATIONS)
         out = [(ch, t_ns, t_ns, 0, encode_json({**stamp, "obs": row.tolist()}))
                for (_, t_ns, stamp), row in zip(self._pending, obs)]

@@ -130,4 +130,27 @@ def frame_transforms(frame: WorldFrame, time_ns: int) -> bytes:
     return b"".join(parts)
 
 
-__all__ = ["scene_update", "poses_in_frame", "frame_transforms"]
+def step_messages(frame: WorldFrame, time_ns: int, width_m: float, height_m: float, static: bool = True,
+                  deleted: list[int] = ()) -> tuple[bytes, bytes, bytes]:
+    """(scene_update, poses_in_frame, frame_transforms) of one step, each agent's pose packed once for all three."""
+    pos, heading, alive, present = (frame.pos_m.tolist(), frame.heading_rad.tolist(), frame.alive.tolist(),
+                                    frame.present.tolist())
+    stamp = _stamp_field(time_ns)
+    scene = []
+    if deleted or static:
+        whole = fox.scene_update(frame, time_ns, width_m, height_m, static=static, deleted=deleted)
+        scene.append(fox.SceneUpdate(deletions=whole.deletions,
+                                     entities=whole.entities[:1] if static else []).SerializeToString())
+    poses, transforms = [stamp, _FRAME_ID_FIELD], []
+    evader = frame.evader
+    for a, ((x, y), h) in enumerate(zip(pos, heading)):
+        pose = _pair(_POSE_TAGS, x, y, h)
+        poses.append(_field(0x1A, pose))
+        if present[a]:
+            rgba = style.LOST_RGBA if not alive[a] else style.EVADER_RGBA if a == evader else style.PURSUER_RGBA
+            scene.append(_field(0x12, stamp + _entity_head(a) + _field(0x3A, _field(0x0A, pose) + _arrow_tail(rgba))))
+            transforms.append(_field(0x0A, stamp + _transform_head(a) + _pair(_TRANSFORM_TAGS, x, y, h)))
+    return b"".join(scene), b"".join(poses), b"".join(transforms)
+
+
+__all__ = ["scene_update", "poses_in_frame", "frame_transforms", "step_messages"]

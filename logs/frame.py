@@ -82,6 +82,23 @@ class WorldFrame:
                      nfz_present=self.nfz_present[None].copy(), step=np.array([self.step], np.int64),
                      outcome=np.array([self.outcome], np.int8))
 
+    @staticmethod
+    def stack(frames: list["WorldFrame"]) -> World:
+        """A batch of worlds, row i holding frames[i] (as `World.concat([f.to_world() for f in frames])`; the
+        frames must have the same numbers of agents and zones)."""
+        return World(pos_m=np.stack([f.pos_m for f in frames]), speed_m_s=np.stack([f.speed_m_s for f in frames]),
+                     heading_rad=np.stack([f.heading_rad for f in frames]),
+                     alive=np.stack([f.alive for f in frames]), present=np.stack([f.present for f in frames]),
+                     slot=np.stack([f.slot for f in frames]),
+                     n_slots=np.array([f.n_slots for f in frames], np.int64),
+                     pa_center_m=np.stack([f.pa_center_m for f in frames]),
+                     pa_radius_m=np.array([f.pa_radius_m for f in frames], np.float64),
+                     nfz_center_m=np.stack([f.nfz_center_m for f in frames]),
+                     nfz_radius_m=np.stack([f.nfz_radius_m for f in frames]),
+                     nfz_present=np.stack([f.nfz_present for f in frames]),
+                     step=np.array([f.step for f in frames], np.int64),
+                     outcome=np.array([f.outcome for f in frames], np.int8))
+
     def __reduce__(self):
         """Pickled compactly (the log's writer process receives one per step): the arrays as one bytes blob."""
         blob = b"".join((self.pos_m.tobytes(), self.speed_m_s.tobytes(), self.heading_rad.tobytes(),

@@ -38,6 +38,9 @@ def test_same_bytes_as_the_protobuf_library(special):
             assert got == want.SerializeToString()
         assert wire.poses_in_frame(frame, t_ns) == fox.poses_in_frame(frame, t_ns).SerializeToString()
         assert wire.frame_transforms(frame, t_ns) == fox.frame_transforms(frame, t_ns).SerializeToString()
+        assert wire.step_messages(frame, t_ns, 500.0, 400.0, static=k % 2 == 0, deleted=[2] if k % 3 else []) == (
+            wire.scene_update(frame, t_ns, 500.0, 400.0, static=k % 2 == 0, deleted=[2] if k % 3 else []),
+            wire.poses_in_frame(frame, t_ns), wire.frame_transforms(frame, t_ns))
 
 
 def test_decodes_to_the_library_message():
@@ -118,3 +121,16 @@ def test_fast_writer_writes_the_mcap_library_file():
     read = [(c.id, m.log_time, m.data, m.sequence) for _, c, m in
             make_reader(io.BytesIO(packed)).iter_messages(log_time_order=False)]
     assert read == [(c, t, d, s) for c, t, d, s in messages]
+
+
+def test_stacked_frames_are_the_concatenated_worlds():
+    import dataclasses
+
+    from sim.world import World
+
+    rng = np.random.default_rng(6)
+    frames = [_frame(rng) for _ in range(5)]
+    got, want = WorldFrame.stack(frames), World.concat([f.to_world() for f in frames])
+    for f in dataclasses.fields(World):
+        a, b = getattr(got, f.name), getattr(want, f.name)
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), f.name
