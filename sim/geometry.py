@@ -82,7 +82,8 @@ def geometry(world: World) -> Geometry:
     pos = world.pos_m.transpose(2, 0, 1)                                             # [2, B, A] (x, y)
     objects = np.concatenate((world.pos_m, world.nfz_center_m), axis=1).transpose(2, 0, 1)  # [2, B, A+K]
     # (broadcasts with the x/y axis first: numpy's inner loop then runs over objects, not over a pair)
-    offset = objects[:, :, None, :] - pos[..., None]                                 # [2, B, A, A+K]
+    offset = np.empty((2, B, A, A + K))                                              # C order: dx, dy blocks
+    np.subtract(objects[:, :, None, :], pos[..., None], out=offset)
     square = offset * offset
     centre = np.add(square[0], square[1])                                            # dx*dx + dy*dy
     np.sqrt(centre, out=centre)

@@ -17,6 +17,7 @@ import functools
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.frames import wrap_pi
 from sim.geometry import wrap_pi_fast
 from sim.world import World
 
@@ -40,27 +41,18 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     D = np.hypot(rel_x[:, -1:], rel_y[:, -1:])                                       # [B, 1]
     phi_e = polar[:, -1:]                                                            # [B, 1]
 
-    n = np.maximum(np.add.reduce(alive, 1, keepdims=True), 1)                        # [B, 1], at least 1
-    nf = n.astype(float)
+    n = np.add.reduce(alive, 1, keepdims=True)                                       # [B, 1]
     ring = np.minimum(np.maximum(pa_r + (D - pa_r) * (RING_FRAC / ratio), pa_r + RING_MIN_M), pa_r + RING_MAX_M)
-    arc = min(ARC_BASE_RAD * ratio, 2 * np.pi)
-    k = _arange(U)
-    # post angles relative to the enemy's bearing, in angular order (a full ring wraps: still a cyclic order)
-    if arc >= 2 * np.pi - 1e-6:
-        post_rel = wrap_pi_fast((2 * np.pi / nf) * k)                                # [B, U]
-    else:
-        post_rel = (arc / np.maximum(nf - 1, 1)) * k - (arc / 2) * (nf > 1)
     # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
     bearing = wrap_pi_fast(polar[:, :U] - phi_e)                                     # [B, U]
-    rank = np.argsort(np.argsort(np.where(alive, bearing, np.inf), axis=1, kind="stable"), axis=1, kind="stable")
-    cand = rank[None] + k[:, None, None]                                             # [S, B, U] post index
-    cand %= n[None]
-    cand += (_arange(B) * U)[None, :, None]
-    ang = post_rel.reshape(-1)[cand]                                                 # [S, B, U]
+    rank = np.where(alive, bearing, np.inf).argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
+    posts, penalty = _post_tables(cfg, U)
+    cand = rank + n * (U * U)
+    ang = posts.reshape(-1)[cand[None] + _arange(U)[:, None, None] * U]              # [S, B, U] post angle
     error = wrap_pi_fast(bearing[None] - ang)
     error *= error
     cost = np.add.reduce(np.where(alive[None], error, 0.0), 2)                       # [S, B]
-    cost[k[:, None] >= n[None, :, 0]] = np.inf       # only n rotations (n = 0 counts as 1: all costs are 0)
+    cost += penalty.take(n[:, 0], axis=1)                                            # only n rotations
     my_ang = ang[np.argmin(cost, axis=0), _arange(B)] + phi_e                        # [B, U]
     out = np.empty((B, U, 2))
     for axis, trig in enumerate((np.cos, np.sin)):  # pa + ring (cos, sin): one axis at a time (no pair loops)
@@ -69,6 +61,30 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
         coord *= ring
         coord += pa[:, axis:axis + 1]
     return out
+
+
+def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per team size n = 0..U (0 planned as 1), cached on the config, read-only:
+    [U + 1, S, U] the post angle (relative to the enemy's bearing from the PA) of the pursuer of angular rank r
+    under rotation s, post_rel[(r + s) % n]; [S, U + 1] the cost penalty of rotation s, inf for s >= n."""
+    cache = cfg.__dict__.setdefault("_guard_post_tables_cache", {})
+    if U not in cache:
+        ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
+        arc = min(ARC_BASE_RAD * ratio, 2 * np.pi)
+        n = np.maximum(np.arange(U + 1), 1)[:, None]                                 # [U + 1, 1]
+        nf = n.astype(float)
+        k = np.arange(U)
+        # post angles relative to the enemy's bearing, in angular order (a full ring wraps: still a cyclic order)
+        if arc >= 2 * np.pi - 1e-6:
+            post_rel = wrap_pi((2 * np.pi / nf) * k)                                 # [U + 1, U]
+        else:
+            post_rel = (arc / np.maximum(nf - 1, 1)) * k - (arc / 2) * (nf > 1)
+        index = (k[None, None, :] + k[None, :, None]) % n[:, :, None]                # [U + 1, S, U]
+        posts = np.take_along_axis(post_rel, index.reshape(U + 1, -1), axis=1).reshape(U + 1, U, U)
+        penalty = np.where(k[:, None] < n[None, :, 0], 0.0, np.inf)                  # [S, U + 1]
+        posts.flags.writeable = penalty.flags.writeable = False
+        cache[U] = posts, penalty
+    return cache[U]
 
 
 @functools.lru_cache(maxsize=64)

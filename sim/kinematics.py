@@ -18,7 +18,8 @@ def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
     speed = np.minimum(np.maximum(speed_m_s + accel_m_s2 * dt_s, speed_min_m_s), speed_max_m_s)
     heading = wrap_pi_fast(np.asarray(heading_rad + heading_rate_rad_s * dt_s))
     step_m = speed * dt_s
-    pos = np.empty(np.broadcast_shapes(pos_m.shape, step_m.shape + (2,)))
+    shape = step_m.shape + (2,)
+    pos = np.empty(shape if shape == pos_m.shape else np.broadcast_shapes(pos_m.shape, shape))
     pos[..., 0] = step_m * np.cos(heading)
     pos[..., 1] = step_m * np.sin(heading)
     pos += pos_m

@@ -103,7 +103,13 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     dist += ry * ry
     np.sqrt(dist, out=dist)
     dist *= 1.0 / cfg.diagonal_m
-    np.multiply(wrap_pi_fast(heading[..., None] - ang), 1.0 / np.pi, out=polar[..., 1])
+    # bearings beta = alpha - phi of the four, and the target's course (its heading minus the bearing to it)
+    turn = np.empty((B, A, 5))
+    np.subtract(heading[..., None], ang, out=turn[..., :4])
+    np.subtract(target_heading, ang[..., 2], out=turn[..., 4])
+    turn = wrap_pi_fast(turn)
+    turn *= 1.0 / np.pi
+    polar[..., 1] = turn[..., :4]
     polar[:, -1, 3] = 0.0
 
     obs = np.empty((B, A, OBS_DIM), dtype=np.float32)
@@ -115,7 +121,7 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     np.divide(tracks.bearing_rad, np.pi, out=obs[..., 7:PAPER_OBS_DIM:2])
     extra = obs[..., PAPER_OBS_DIM:]
     extra[..., 0:4] = polar[:, :, 1:3].reshape(B, A, 4)    # PA (dist, bearing), target (dist, bearing)
-    np.divide(wrap_pi_fast(target_heading - ang[..., 2]), np.pi, out=extra[..., 4])
+    extra[..., 4] = turn[..., 4]
     np.divide(target_speed, v_max, out=extra[..., 5])
     extra[..., 6:8] = polar[:, :, 3]
     obs *= world.alive[..., None]
