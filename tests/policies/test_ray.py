@@ -106,6 +106,20 @@ def test_a_worker_killed_mid_generation_is_replaced_and_its_work_redone(cluster,
     assert "replaced" in messages[0]
 
 
+def test_swarm_train_ray_joins_a_cluster_and_trains(cluster, tmp_path):
+    from tests.policies.test_train import TINY_TOML
+
+    conf = tmp_path / "tiny.toml"
+    conf.write_text(TINY_TOML)
+    cmd = [sys.executable, "-m", "swarm", "train", "--config", str(conf), "--out", str(tmp_path / "run"),
+           "--evader", "scripted", "--seed", "3", "--no-progress", "--ray", cluster, "--workers", "2"]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=ROOT, env=os.environ.copy())
+    assert res.returncode == 0, res.stderr
+    assert "ray: 2 workers" in res.stderr
+    lines = [json.loads(x) for x in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert lines and all(m["workers/n"] == 2 for m in lines)
+
+
 def test_evaluation_on_workers_equals_one_process(cluster):
     cfg = ScenarioConfig().replace(time_limit_s=60.0)
     pool = RayPool.start(workers=2, log=lambda s: None)

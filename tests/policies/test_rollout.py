@@ -2,8 +2,12 @@
 
 import numpy as np
 import pytest
+import torch
 
+from policies import checkpoint as ckpt
+from policies.networks import Actor
 from policies.rollout import fly, merge
+from sim.observe import ACTION_DIM, OBS_DIM
 from policies.train import Trainer
 from tests.policies.test_train import tiny
 
@@ -14,13 +18,18 @@ def _equal(a: dict, b: dict) -> None:
         assert np.array_equal(a[k], b[k]), k
 
 
-@pytest.mark.parametrize("evader,demo", [("td3", 0), ("scripted", 1)])
-def test_any_split_of_the_worlds_gives_the_single_worker_result(evader, demo):
+@pytest.mark.parametrize("evader,demo", [("td3", 0), ("scripted", 1), ("checkpoint", 0)])
+def test_any_split_of_the_worlds_gives_the_single_worker_result(evader, demo, tmp_path):
+    if evader == "checkpoint":      # a frozen enemy actor
+        actor = Actor(OBS_DIM, ACTION_DIM, torch.Generator().manual_seed(1))
+        evader = str(ckpt.save(tmp_path / "evader.pt", ckpt.actor_payload(actor, "evader", tiny().scenario_config(),
+                                                                          {})))
     t = Trainer(tiny(evader=evader, worlds_per_individual=2, td3_worlds=2, demo_worlds=demo,
                      evo={"population_size": 3, "memory_capacity": 64}))
     plan = t.rollout_plan()
     whole = fly(plan, np.arange(plan.n_worlds))
     assert len(whole["obs"]) > 0 and (evader != "td3" or len(whole["enemy_obs"]) > 0)
+    assert (plan.evader is None) == (evader == "scripted")
     for n in (2, 3, plan.n_worlds):
         parts = [fly(plan, ids) for ids in np.array_split(np.arange(plan.n_worlds), n)]
         _equal(merge(parts[::-1]), whole)
