@@ -179,3 +179,32 @@ def events_between(prev: WorldFrame | None, cur: WorldFrame) -> list[Event]:
     if prev.outcome == Outcome.RUNNING and cur.outcome != Outcome.RUNNING:
         events.append(Event(cur.outcome_name, -1, tuple(cur.pos_m[cur.evader].tolist()), t))
     return events
+
+
+# -- a world step on the way to the writer process -----------------------------------------------------------
+# Plain tuples, bytes and numbers pickle several times faster than the objects (a frame's __reduce__, Event
+# dataclasses, numpy arrays): the run's process pays the pickling, the writer process the unpickling.
+
+def _array_wire(values: np.ndarray | None):
+    return None if values is None else (values.tobytes(), values.shape, values.dtype.str)
+
+
+def _array_unwire(wire):
+    return None if wire is None else np.frombuffer(wire[0], np.dtype(wire[2])).reshape(wire[1])
+
+
+def pack_step(frame: WorldFrame, t_ns: int, events: list[Event], size_m: tuple[float, float], obs, actions,
+              rewards) -> tuple:
+    """The `world` item of one step, as plain data: ("world", frame fields, t_ns, events, size_m, obs, actions,
+    rewards); obs is an array or `logs.runlog.OBSERVE` (a string). `unpack_step` gives back the objects."""
+    return ("world", frame.__reduce__()[1], t_ns,
+            [(ev.kind, ev.agent, ev.where_m, ev.sim_time_s) for ev in events], size_m,
+            obs if isinstance(obs, str) else _array_wire(obs), _array_wire(actions), _array_wire(rewards))
+
+
+def unpack_step(item: tuple) -> tuple:
+    """("world", WorldFrame, t_ns, [Event], size_m, obs, actions, rewards) of a `pack_step` item (arrays read-only)."""
+    _, fields, t_ns, events, size_m, obs, actions, rewards = item
+    return ("world", _unpack_frame(*fields), t_ns, [Event(*ev) for ev in events], size_m,
+            obs if isinstance(obs, str) else _array_unwire(obs), _array_unwire(actions), _array_unwire(rewards))
+

@@ -25,7 +25,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from logs import foxglove_msgs as fox
 from logs import schemas as S
-from logs.frame import Event, WorldFrame, events_between
+from logs.frame import Event, WorldFrame, events_between, pack_step
 from logs.writer import McapRunWriter
 from sim.config import ScenarioConfig
 from sim.world import World
@@ -152,7 +152,7 @@ class RunLog:
         o = OBSERVE if isinstance(obs, str) and obs == OBSERVE else _row(obs, i, 3)
         a, r = _row(actions, i, 3), _row(rewards, i, 2)
         self._w.write_world(self._channels[S.T_WORLD_STATE],
-                            ("world", frame, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
+                            pack_step(frame, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
         if self._rerun is not None:
             self._rerun.log_frame(frame, cfg, wall_time_s=t_ns * 1e-9, events=events,
                                   rewards=None if r is None else r.tolist())

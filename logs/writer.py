@@ -238,8 +238,9 @@ class McapRunWriter:
         return True
 
     def write_world(self, channel_id: int, item: tuple) -> bool:
-        """Enqueue one world step (`("world", frame, t_ns, events, (width_m, height_m), obs, actions, rewards)`),
-        expanded into its messages in the writer (counted as one message against channel_id)."""
+        """Enqueue one world step (`logs.frame.pack_step`: `("world", frame, t_ns, events, (width_m, height_m), obs,
+        actions, rewards)` as plain data), expanded into its messages in the writer (counted as one message
+        against channel_id)."""
         if not self._admit(channel_id):
             return False
         self._queue.append(item)

@@ -27,6 +27,7 @@ from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
 from logs.encode import CODECS, WorldExpander
+from logs.frame import unpack_step
 from logs.schemas import METADATA_END, PROFILE
 
 _LIBRARY = "swarm-logs"
@@ -195,6 +196,7 @@ class McapSink:
                     add(channel_id, log_ns, payload if codec is None else CODECS[codec](payload), pub_ns, seq)
                 n += 1
             elif kind == "world":
+                item = unpack_step(item)
                 for channel_id, log_ns, pub_ns, seq, data in self._world.expand(item):
                     add(channel_id, log_ns, data, pub_ns, seq)
                     n += 1

@@ -134,3 +134,22 @@ def test_stacked_frames_are_the_concatenated_worlds():
     for f in dataclasses.fields(World):
         a, b = getattr(got, f.name), getattr(want, f.name)
         assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), f.name
+
+
+def test_a_packed_world_step_unpacks_to_the_same_step():
+    import pickle
+
+    from logs.frame import Event, pack_step, unpack_step
+
+    rng = np.random.default_rng(7)
+    frame = _frame(rng)
+    events = [Event("lost", 2, (1.5, -2.0), 3.25), Event("episode_start", -1, (250.0, 250.0), 0.0)]
+    actions, rewards = rng.normal(size=(7, 2)), rng.normal(size=7).astype(np.float32)
+    for obs in ("observe", rng.normal(size=(7, 16)).astype(np.float32), None):
+        item = pickle.loads(pickle.dumps(pack_step(frame, 12345, events, (500.0, 400.0), obs, actions, rewards)))
+        kind, f, t_ns, evs, size_m, o, a, r = unpack_step(item)
+        assert (kind, t_ns, evs, size_m) == ("world", 12345, events, (500.0, 400.0))
+        assert f.to_json() == frame.to_json() and f.outcome == frame.outcome
+        assert a.dtype == actions.dtype and np.array_equal(a, actions) and np.array_equal(r, rewards)
+        assert r.dtype == np.float32
+        assert o == obs if not isinstance(obs, np.ndarray) else (o.dtype == obs.dtype and np.array_equal(o, obs))
