@@ -24,6 +24,9 @@ from sim.geometry import Geometry
 from sim.world import Outcome, World
 
 _any = np.logical_or.reduce  # ndarray.any without its Python wrapper (hot path)
+# Outcome codes as plain numpy scalars: an IntEnum costs a conversion on every array operation
+_TIMEOUT, _BREACHED, _CAPTURED, _EVADER_LOST = (np.int8(o) for o in (Outcome.TIMEOUT, Outcome.BREACHED,
+                                                                      Outcome.CAPTURED, Outcome.EVADER_LOST))
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,7 @@ def detect(world: World, geom: Geometry, cfg: ScenarioConfig, active: np.ndarray
     out = alive & _any((pos < 0.0) | (pos > (cfg.width_m, cfg.height_m)), 2)
     nfz = alive & _any(geom.nfz_edge_dist_m <= cfg.danger_dist_m, 2)
     U = world.n_pursuer_slots
-    uav = np.zeros_like(alive)
+    uav = np.zeros(alive.shape, dtype=bool)
     uav[:, :U] = alive[:, :U] & _any(geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m, 2)
     lost = out | nfz | uav
 
@@ -58,8 +61,8 @@ def detect(world: World, geom: Geometry, cfg: ScenarioConfig, active: np.ndarray
     evader_lost = lost[:, -1]
     timeout = active & (world.step >= cfg.max_steps)
 
-    outcome = np.where(timeout, np.int8(Outcome.TIMEOUT), world.outcome)
-    outcome[evader_lost] = Outcome.EVADER_LOST
-    outcome[breached] = Outcome.BREACHED
-    outcome[captured] = Outcome.CAPTURED
-    return Events(out, nfz, uav, lost, captured, breached, timeout & (outcome == Outcome.TIMEOUT), outcome)
+    outcome = np.where(timeout, _TIMEOUT, world.outcome)
+    outcome[evader_lost] = _EVADER_LOST
+    outcome[breached] = _BREACHED
+    outcome[captured] = _CAPTURED
+    return Events(out, nfz, uav, lost, captured, breached, timeout & (outcome == _TIMEOUT), outcome)

@@ -27,16 +27,19 @@ from sim.sensing import comms_neighbours
 from sim.world import World
 
 
-def _hypot(v: np.ndarray) -> np.ndarray:
-    return np.hypot(v[..., 0], v[..., 1])
-
-
-def _goal_distance(world: World) -> np.ndarray:
-    """[B, A]: each pursuer's distance to the enemy, the enemy's distance to the PA centre."""
-    goal = np.empty_like(world.pos_m)
-    goal[:, :-1] = world.pos_m[:, -1:]
-    goal[:, -1] = world.pa_center_m
-    return _hypot(world.pos_m - goal)
+def _goal_distances(before: World, after: World) -> tuple[np.ndarray, np.ndarray]:
+    """([B, A] before, [B, A] after): each pursuer's distance to the enemy, the enemy's distance to the PA centre
+    (both worlds in one pass)."""
+    B = before.batch_size
+    pos = np.concatenate((before.pos_m, after.pos_m))                               # [2B, A, 2]
+    goal = np.empty(pos.shape)
+    goal[:, :-1] = pos[:, -1:]
+    pa = goal.reshape(2, B, -1, 2)[:, :, -1]                                         # [2, B, 2] view
+    pa[0] = before.pa_center_m
+    pa[1] = after.pa_center_m
+    pos -= goal
+    dist = np.hypot(pos[..., 0], pos[..., 1])
+    return dist[:B], dist[B:]
 
 
 def rewards(before: World, after: World, geom_after: Geometry, events: Events, cfg: ScenarioConfig) -> np.ndarray:
@@ -46,15 +49,15 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
     # Danger (eq. 27) for everyone at once: pursuers against teammates and NFZ edges, the enemy against pursuers
     # and NFZ edges (one object axis: agents, then NFZs). The pursuer-enemy pair is no danger to the pursuer
     # (coming close is the point).
-    pair = geom_after.dist_m.copy()
-    pair[:, :U, U] = np.inf
+    pair = geom_after.dist_m
     zone = np.where(pair <= cfg.safe_dist_m, cfg.b_danger_per_m * (cfg.safe_dist_m - pair), 0.0)
     zone[pair <= cfg.danger_dist_m] = cfg.collision_reward
+    zone[:, :U, U] = 0.0
     danger = np.add.reduce(zone, 2)                                                       # [B, A]
 
     # Progress (eq. 26, eq. 30): pursuers toward the enemy, the enemy toward the PA.
-    d_after = _goal_distance(after)
-    progress = cfg.b_all_per_m * (_goal_distance(before) - d_after)
+    d_before, d_after = _goal_distances(before, after)
+    progress = cfg.b_all_per_m * (d_before - d_after)
 
     # Formation (eq. 25), pursuers only: mean |d_ij - d_expect_ij| over comms neighbours.
     nbr, nbr_ok = comms_neighbours(after, geom_after, cfg)
@@ -73,8 +76,9 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
     reward = weights[0] * progress + weights[1] * danger + weights[2] * events.out_of_bounds
     reward[:, :U] += cfg.c_single * r_single
     # Terminal (project choice): + capture / - breach for pursuers, the opposite for the enemy.
-    terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward
-    reward += terminal[:, None] * weights[3]
+    if np.logical_or.reduce(events.captured | events.breached, axis=None):
+        terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward
+        reward += terminal[:, None] * weights[3]
     earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)
 

@@ -46,7 +46,7 @@ def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
     seen &= world.alive[:, :, None]
     key = np.where(seen, geom.dist_m, np.inf)
     n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, n_obj)
-    order = np.argsort(key, axis=2, kind="stable")[:, :, :n_keep]
+    order = key.argsort(axis=2, kind="stable")[:, :, :n_keep]
     flat = order + _row_starts(B * n_agents, n_obj).reshape(B, n_agents, 1)                       # into [B*A*(A+K)]
     d = key.reshape(-1)[flat]
     valid = d < np.inf
@@ -80,7 +80,7 @@ def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple
     m = min(cfg.comm_max_neighbours, max(U - 1, 0))
     dist = geom.dist_m[:, :U, :U]
     key = np.where(dist <= cfg.comm_range_m, dist, np.inf)
-    order = np.argsort(key, axis=2, kind="stable")[:, :, :m]
+    order = key.argsort(axis=2, kind="stable")[:, :, :m]
     B = key.shape[0]
     valid = key.reshape(-1)[order + _row_starts(B * U, U).reshape(B, U, 1)] < np.inf
     return order, valid
