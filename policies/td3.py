@@ -28,6 +28,8 @@ class TD3Config:
     noise_clip: float = 0.5       # not in the paper: reference TD3 default
     policy_delay: int = 2         # not in the paper: reference TD3 default
     exploration_noise: float = 0.1  # not in the paper: reference TD3 default (tanh units)
+    actor_warmup_updates: int = 0   # not in the paper: critic-only updates before the actor moves (protects a
+                                    # warm-started actor, `init_actor`, from a critic that knows nothing yet)
 
 
 class TD3Agent:
@@ -98,13 +100,14 @@ def td3_update(agent: TD3Agent, batch: dict[str, torch.Tensor]) -> dict[str, flo
     agent.n_updates += 1
     metrics = {"losses/critic": float(loss_q.detach())}
     if agent.n_updates % cfg.policy_delay == 0:
-        agent.critic.requires_grad_(False)
-        loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"])
-        agent.actor_opt.zero_grad(set_to_none=True)
-        loss_pi.backward()
-        agent.actor_opt.step()
-        agent.critic.requires_grad_(True)
-        soft_update_(agent.actor_target, agent.actor, cfg.tau)
+        if agent.n_updates > cfg.actor_warmup_updates:
+            agent.critic.requires_grad_(False)
+            loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"])
+            agent.actor_opt.zero_grad(set_to_none=True)
+            loss_pi.backward()
+            agent.actor_opt.step()
+            agent.critic.requires_grad_(True)
+            soft_update_(agent.actor_target, agent.actor, cfg.tau)
+            metrics["losses/actor"] = float(loss_pi.detach())
         soft_update_(agent.critic_target, agent.critic, cfg.tau)
-        metrics["losses/actor"] = float(loss_pi.detach())
     return metrics

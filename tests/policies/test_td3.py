@@ -68,3 +68,19 @@ def test_update_delays_the_actor_and_soft_updates_targets():
     for t, t0, c in zip(agent.critic_target.parameters(), target0, agent.critic.parameters()):
         assert torch.allclose(t, 0.5 * t0 + 0.5 * c)
     del rng
+
+
+def test_actor_warmup_trains_only_the_critic_first():
+    cfg = TD3Config(policy_delay=2, actor_warmup_updates=4)
+    agent = TD3Agent(3, 2, cfg, torch.Generator().manual_seed(0))
+    batch = {"obs": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1, "reward": torch.randn(8),
+             "next_obs": torch.randn(8, 3), "done": torch.zeros(8)}
+    actor0 = [p.clone() for p in agent.actor.parameters()]
+    critic_target0 = [p.clone() for p in agent.critic_target.parameters()]
+    for _ in range(4):
+        assert "losses/actor" not in td3_update(agent, batch)
+    assert all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(critic_target0, agent.critic_target.parameters()))
+    td3_update(agent, batch)
+    assert "losses/actor" in td3_update(agent, batch)      # update 6: past the warm-up, on the delay
+    assert not all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
