@@ -17,6 +17,11 @@ OUTCOME_NAMES = {int(o): o.name.lower() for o in Outcome}
 OUTCOME_BY_NAME = {name: code for code, name in OUTCOME_NAMES.items()}
 
 
+def _copy_as(values: np.ndarray, dtype) -> np.ndarray:
+    """A copy of `values` with `dtype` (a plain copy when it already has it: the cheaper call)."""
+    return values.copy() if values.dtype == dtype else values.astype(dtype)
+
+
 @dataclass(frozen=True)
 class WorldFrame:
     """A single world at one instant (ENU, metres, radians). Agent axis A: pursuer slots, then the enemy."""
@@ -58,16 +63,15 @@ class WorldFrame:
         i = index
         return cls(
             sim_time_s=float(sim_time_s), step=int(world.step[i]), world_index=int(i),
-            pos_m=world.pos_m[i].astype(np.float64, copy=True),
-            speed_m_s=world.speed_m_s[i].astype(np.float64, copy=True),
-            heading_rad=world.heading_rad[i].astype(np.float64, copy=True),
-            alive=world.alive[i].astype(bool, copy=True), present=world.present[i].astype(bool, copy=True),
-            slot=world.slot[i].astype(np.int64, copy=True), n_slots=int(world.n_slots[i]),
-            pa_center_m=world.pa_center_m[i].astype(np.float64, copy=True),
+            pos_m=_copy_as(world.pos_m[i], np.float64), speed_m_s=_copy_as(world.speed_m_s[i], np.float64),
+            heading_rad=_copy_as(world.heading_rad[i], np.float64),
+            alive=_copy_as(world.alive[i], np.bool_), present=_copy_as(world.present[i], np.bool_),
+            slot=_copy_as(world.slot[i], np.int64), n_slots=int(world.n_slots[i]),
+            pa_center_m=_copy_as(world.pa_center_m[i], np.float64),
             pa_radius_m=float(world.pa_radius_m[i]),
-            nfz_center_m=world.nfz_center_m[i].astype(np.float64, copy=True),
-            nfz_radius_m=world.nfz_radius_m[i].astype(np.float64, copy=True),
-            nfz_present=world.nfz_present[i].astype(bool, copy=True),
+            nfz_center_m=_copy_as(world.nfz_center_m[i], np.float64),
+            nfz_radius_m=_copy_as(world.nfz_radius_m[i], np.float64),
+            nfz_present=_copy_as(world.nfz_present[i], np.bool_),
             outcome=int(world.outcome[i]),
         )
 
@@ -174,8 +178,9 @@ def events_between(prev: WorldFrame | None, cur: WorldFrame) -> list[Event]:
     if prev is None or cur.step < prev.step or cur.step == 0 and prev.step != 0:
         return [Event("episode_start", -1, tuple(cur.pa_center_m.tolist()), t)]
     events = []
-    for a in np.flatnonzero(prev.alive & ~cur.alive & cur.present):
-        events.append(Event("lost", int(a), tuple(cur.pos_m[a].tolist()), t))
+    if prev.alive.tobytes() != cur.alive.tobytes():      # the usual step: nobody lost, nothing to look for
+        for a in np.flatnonzero(prev.alive & ~cur.alive & cur.present):
+            events.append(Event("lost", int(a), tuple(cur.pos_m[a].tolist()), t))
     if prev.outcome == Outcome.RUNNING and cur.outcome != Outcome.RUNNING:
         events.append(Event(cur.outcome_name, -1, tuple(cur.pos_m[cur.evader].tolist()), t))
     return events
