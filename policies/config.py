@@ -37,6 +37,9 @@ class TrainConfig:
                              "(policies.scripted) whose transitions also go into R (off-policy demonstrations); 0 = off")
     speed_ratios: tuple = _h((), "not in the paper: enemy/pursuer speed ratios cycled generation by generation "
                                  "(empty: the scenario's speed_ratio only)")
+    mix_speed_ratios: bool = _h(False, "not in the paper: fly every one of `speed_ratios` in every generation "
+                                       "(worlds_per_individual / td3_worlds / demo_worlds each) and rank by the mean "
+                                       "fitness over them, instead of cycling one ratio per generation")
     grad_steps_per_generation: int = _h(400, "TD3 gradient steps per generation (pursuer and, if trained, enemy)")
     warmup_transitions: int = _h(2000, "pursuer transitions in the buffer before gradient steps start")
     replay_capacity: int = _h(300_000, "shared replay buffer R (pursuer transitions); the enemy's is a third")

@@ -147,24 +147,48 @@ class Trainer:
             return 1, (cfg.evo.population_size + 1) * cfg.worlds_per_individual
         return self.pop.shape[0] + 1, cfg.worlds_per_individual
 
-    def rollout_plan(self) -> RolloutPlan:
-        """This generation's work: the actors' weights and the (group, episode) of every world."""
+    def rollout_plan(self, ratio_index: int | None = None) -> RolloutPlan:
+        """This generation's work: the actors' weights and the (group, episode) of every world. `ratio_index`
+        (with `mix_speed_ratios`): the worlds flown at `speed_ratios[ratio_index]`, episodes numbered on from
+        the previous ratios' so every world has its own seed."""
         cfg = self.cfg
         n_groups, per = self._groups()
         td3_worlds = per if cfg.algo == "td3" else cfg.td3_worlds
         sizes = [per] * (n_groups - 1) + [td3_worlds, cfg.demo_worlds]
         group = np.repeat(np.arange(n_groups + 1), sizes)              # [B] actor group; n_groups = demo
-        episode = np.concatenate([np.arange(n) for n in sizes])
+        first = 0 if ratio_index is None else ratio_index * max(sizes)
+        episode = np.concatenate([first + np.arange(n) for n in sizes])
+        scenario = (self.scenario_for(self.generation) if ratio_index is None
+                    else self.scenario.replace(speed_ratio=cfg.speed_ratios[ratio_index]))
         actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
-        return RolloutPlan(scenario=self.scenario_for(self.generation), seed=cfg.seed, generation=self.generation,
+        return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
                            evader_noisy=self.enemy is not None)
 
     def rollout(self) -> dict:
-        plan = self.rollout_plan()
+        if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
+            return self._rollout(None)
+        # every ratio every generation; fitness and rates are means over the ratios (each ratio weighs the same)
+        rolls, demos, sent = [], [], {"weights_out": 0, "transitions_back": 0}
+        for j in range(len(self.cfg.speed_ratios)):
+            rolls.append(self._rollout(j))
+            demos.append(getattr(self, "last_demo", None))
+            sent = {k: v + self.last_rollout_bytes[k] for k, v in sent.items()}
+        self.last_rollout_bytes = sent
+        if self.cfg.demo_worlds:
+            self.last_demo = {k: float(np.mean([d[k] for d in demos])) for k in demos[0]}
+        out = {k: np.mean([r[k] for r in rolls], axis=0) for k in ("fitness", "captured")}
+        out.update({k: float(np.mean([r[k] for r in rolls])) for k in ("success_all", "defended")})
+        out["by_ratio"] = {float(r): float(roll["success_all"]) for r, roll in zip(self.cfg.speed_ratios, rolls)}
+        out["steps"] = int(max(r["steps"] for r in rolls))
+        out["worlds"] = int(sum(r["worlds"] for r in rolls))
+        return out
+
+    def _rollout(self, ratio_index: int | None) -> dict:
+        plan = self.rollout_plan(ratio_index)
         part = self.pool.fly(plan) if self.pool is not None else fly(plan, np.arange(plan.n_worlds))
         self.last_rollout_bytes = {"weights_out": int(plan.actors.nbytes) + (int(plan.evader.nbytes) if
                                                                               plan.evader is not None else 0),
@@ -279,8 +303,10 @@ class Trainer:
         if self.cfg.demo_worlds:
             record.update({"charts/fitness_demo": self.last_demo["fitness"],
                            "charts/success_demo": self.last_demo["captured"]})
-        if self.cfg.speed_ratios:
+        if self.cfg.speed_ratios and not self.cfg.mix_speed_ratios:
             record["charts/speed_ratio"] = self.scenario_for(self.generation).speed_ratio
+        for ratio, rate in roll.get("by_ratio", {}).items():
+            record[f"charts/success_ratio_{ratio:g}"] = rate
         t2 = time.perf_counter()
         self.generation += 1
         record.update(metrics)

@@ -109,3 +109,15 @@ def test_swarm_train_end_to_end(tmp_path, algo):
     assert (out / "pursuer.pt").exists() and (out / "state.pt").exists()
     lines = (out / "metrics.jsonl").read_text().splitlines()
     assert len(lines) >= 2 and "charts/env_steps_per_s" in json.loads(lines[-1])
+
+
+def test_mixed_speed_ratios_fly_every_ratio_each_generation():
+    cfg = TrainConfig.from_dict({**TINY, "speed_ratios": [1.4, 4.0], "mix_speed_ratios": True, "demo_worlds": 1})
+    trainer = Trainer(cfg)
+    plans = [trainer.rollout_plan(j) for j in range(2)]
+    assert [p.scenario.speed_ratio for p in plans] == [1.4, 4.0]
+    assert not set(plans[0].episode) & set(plans[1].episode)          # each world has its own seed
+    record = trainer.run_generation()
+    assert record["episodes"] == 2 * plans[0].n_worlds
+    assert {"charts/success_ratio_1.4", "charts/success_ratio_4"} <= set(record)
+    assert "charts/speed_ratio" not in record
