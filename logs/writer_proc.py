@@ -188,9 +188,10 @@ class McapSink:
         for item in batch:
             kind = item[0]
             if type(kind) is int:
-                if len(item) == 3:           # a raw MAVLink frame (McapRunWriter.write_frame)
+                if len(item) == 3:           # a raw MAVLink frame (McapRunWriter.write_frame); seq: mavlink_seq
                     channel_id, log_ns, raw = item
-                    add(channel_id, log_ns, raw, log_ns, mavlink_seq(raw))
+                    add(channel_id, log_ns, raw, log_ns,
+                        raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0))
                 else:
                     channel_id, log_ns, pub_ns, seq, payload, codec = item
                     add(channel_id, log_ns, payload if codec is None else CODECS[codec](payload), pub_ns, seq)

@@ -153,3 +153,23 @@ def test_a_packed_world_step_unpacks_to_the_same_step():
         assert a.dtype == actions.dtype and np.array_equal(a, actions) and np.array_equal(r, rewards)
         assert r.dtype == np.float32
         assert o == obs if not isinstance(obs, np.ndarray) else (o.dtype == obs.dtype and np.array_equal(o, obs))
+
+
+def test_raw_frames_keep_their_sequence_byte():
+    import io
+
+    from mcap.reader import make_reader
+
+    from logs.writer_proc import McapSink, mavlink_seq
+
+    frames = [b"\xfd\x09\x00\x00\x2a\x01\x01" + bytes(12), b"\xfe\x09\x2b\x01\x01" + bytes(11), b"\xfd\x01",
+              b"", b"\x00\x01\x07"]
+    assert [mavlink_seq(f) for f in frames] == [0x2A, 0x2B, 0, 0, 7]
+    out = io.BytesIO()
+    sink = McapSink(out)
+    sink.handle_batch([("channel", 1, "/mavlink/1/from_vehicle", "mavlink2", 0, {})]
+                      + [(1, 100 + k, f) for k, f in enumerate(frames)])
+    sink._mcap.finish()
+    got = [(m.sequence, m.data, m.log_time, m.publish_time) for _, _, m in
+           make_reader(io.BytesIO(out.getvalue())).iter_messages(log_time_order=False)]
+    assert got == [(mavlink_seq(f), f, 100 + k, 100 + k) for k, f in enumerate(frames)]
