@@ -57,7 +57,7 @@ def wrap_pi_fast(angle_rad: np.ndarray) -> np.ndarray:
     extra calls cost more than they save) and anything outside that range go through `wrap_pi`.
     """
     if angle_rad.size < 64:
-        return wrap_pi(angle_rad)
+        return (angle_rad + np.pi) % _TWO_PI - np.pi      # wrap_pi's own formula
     a = angle_rad + np.pi
     if not np.logical_and.reduce(np.abs(a - np.pi) < 3 * np.pi, axis=None):  # also catches NaN and inf
         return wrap_pi(angle_rad)
@@ -91,9 +91,11 @@ def geometry(world: World) -> Geometry:
     pair_ok = world.alive[:, None, :] & world.alive[:, :, None]
     pair_ok &= _off_diagonal(A)
     centre[:, :, :A] += np.where(pair_ok, 0.0, np.inf)
-    # NFZs: distance to the edge, inf for absent ones (x - (-inf) is inf)
-    dist = centre.copy()
-    dist[:, :, A:] -= np.where(world.nfz_present, world.nfz_radius_m, -np.inf)[:, None]
+    # NFZs: distance to the edge, inf for absent ones (x - (-inf) is inf); agents: x - 0 is x
+    radius = np.zeros((B, 1, A + K))
+    np.copyto(radius[:, 0, A:], world.nfz_radius_m)
+    radius[:, 0, A:][~world.nfz_present] = -np.inf
+    dist = centre - radius
     return Geometry(A, offset, dist, centre)
 
 

@@ -42,7 +42,10 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     phi_e = polar[:, -1:]                                                            # [B, 1]
 
     n = np.add.reduce(alive, 1, keepdims=True)                                       # [B, 1]
-    ring = np.minimum(np.maximum(pa_r + (D - pa_r) * (RING_FRAC / ratio), pa_r + RING_MIN_M), pa_r + RING_MAX_M)
+    # pa_r + clip(out, RING_MIN_M, RING_MAX_M): the same number as clipping pa_r + out to pa_r + the bounds, since
+    # rounding pa_r + x is monotone in x
+    ring = np.minimum(np.maximum((D - pa_r) * (RING_FRAC / ratio), RING_MIN_M), RING_MAX_M)
+    ring += pa_r
     # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
     bearing = wrap_pi_fast(polar[:, :U] - phi_e)                                     # [B, U]
     rank = np.where(alive, bearing, np.inf).argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
@@ -53,7 +56,7 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     error *= error
     cost = np.add.reduce(np.where(alive[None], error, 0.0), 2)                       # [S, B]
     cost += penalty.take(n[:, 0], axis=1)                                            # only n rotations
-    my_ang = ang[np.argmin(cost, axis=0), _arange(B)] + phi_e                        # [B, U]
+    my_ang = ang[cost.argmin(axis=0), _arange(B)] + phi_e                        # [B, U]
     out = np.empty((B, U, 2))
     for axis, trig in enumerate((np.cos, np.sin)):  # pa + ring (cos, sin): one axis at a time (no pair loops)
         coord = out[..., axis]

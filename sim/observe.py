@@ -124,7 +124,7 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     extra[..., 4] = turn[..., 4]
     np.divide(target_speed, v_max, out=extra[..., 5])
     extra[..., 6:8] = polar[:, :, 3]
-    obs *= world.alive[..., None]
+    obs *= world.alive.astype(np.float32)[..., None]   # (a float32 factor: no bool-to-float cast in the loop)
     return obs
 
 
