@@ -30,6 +30,7 @@ from policies.rollout import RolloutPlan, fly, merge
 
 INSTALL_HINT = 'Ray is not installed: pip install ".[ray]"'
 MAX_REPLACEMENTS_PER_TASK = 3
+START_TIMEOUT_S = 300.0      # for a new actor to come up (Ray waits for a free CPU; this waits no longer)
 
 
 class RayMissing(ImportError):
@@ -70,7 +71,7 @@ class RayPool:
         self.ray, self.log, self.torch_threads, self.owns_cluster = ray, log, torch_threads, owns_cluster
         self._remote = ray.remote(num_cpus=1, max_restarts=0)(RolloutWorker)
         self.workers = [self._spawn() for _ in range(workers)]
-        self.pids = ray.get([w.pid.remote() for w in self.workers])
+        self.pids = self._get([w.pid.remote() for w in self.workers], f"{workers} workers")
         self.last_replaced = 0      # workers replaced during the last `fly` / `run_episodes`
         self.replaced = 0           # in all
         self.after_submit: Callable[["RayPool"], None] | None = None   # called once work is out (tests kill here)
@@ -89,9 +90,12 @@ class RayPool:
                 ray.init(num_cpus=max(workers or 0, os.cpu_count() or 1), **kwargs)
             else:
                 ray.init(address=address, **kwargs)
-        n = workers or max(int(ray.cluster_resources().get("CPU", 1)), 1)
-        if n < 1:
-            raise ValueError(f"workers = {n}: must be at least 1")
+        cpus = int(ray.cluster_resources().get("CPU", 0))
+        n = workers or max(cpus, 1)
+        if n < 1 or n > cpus:
+            if owns:
+                ray.shutdown()
+            raise ValueError(f"workers = {n}: the cluster has {cpus} CPUs (one worker per CPU)")
         return cls(ray, n, log, torch_threads, owns)
 
     @property
@@ -164,7 +168,7 @@ class RayPool:
         old_pid = self.pids[w]
         self.ray.kill(self.workers[w])
         self.workers[w] = self._spawn()
-        self.pids[w] = self.ray.get(self.workers[w].pid.remote())
+        self.pids[w] = self._get(self.workers[w].pid.remote(), "a replacement worker")
         self.last_replaced += 1
         self.replaced += 1
         self.log(f"ray: worker {w} (pid {old_pid}) died during {what} ({why}); replaced by pid {self.pids[w]}, "
@@ -172,3 +176,10 @@ class RayPool:
 
     def _spawn(self):
         return self._remote.remote(self.torch_threads)
+
+    def _get(self, refs, what: str):
+        try:
+            return self.ray.get(refs, timeout=START_TIMEOUT_S)
+        except self.ray.exceptions.GetTimeoutError:
+            raise RuntimeError(f"ray: {what} did not start within {START_TIMEOUT_S:.0f} s (no free CPU in the "
+                               f"cluster?)") from None

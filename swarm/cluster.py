@@ -37,6 +37,8 @@ def open_pool(args: argparse.Namespace, torch_threads: int = 1, log: Callable[[s
         pool = RayPool.start(address, args.workers, log, torch_threads)
     except RayMissing as err:
         raise UserError(str(err)) from None
+    except ValueError as err:
+        raise UserError(f"--workers: {err}") from None
     except ConnectionError as err:
         raise UserError(f"--ray {args.ray}: cannot reach the Ray cluster ({_first_line(err)})") from None
     log(f"ray: {pool.n_workers} workers on {'a local cluster' if address is None else address}")
