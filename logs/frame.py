@@ -17,11 +17,6 @@ OUTCOME_NAMES = {int(o): o.name.lower() for o in Outcome}
 OUTCOME_BY_NAME = {name: code for code, name in OUTCOME_NAMES.items()}
 
 
-def _copy_as(values: np.ndarray, dtype) -> np.ndarray:
-    """A copy of `values` with `dtype` (a plain copy when it already has it: the cheaper call)."""
-    return values.copy() if values.dtype == dtype else values.astype(dtype)
-
-
 @dataclass(frozen=True)
 class WorldFrame:
     """A single world at one instant (ENU, metres, radians). Agent axis A: pursuer slots, then the enemy."""
@@ -58,22 +53,7 @@ class WorldFrame:
     @classmethod
     def from_world(cls, world: World, index: int, sim_time_s: float) -> "WorldFrame":
         """Row `index` of a batched world, copied (the frame does not alias the world's arrays)."""
-        if not 0 <= index < world.batch_size:
-            raise IndexError(f"world index {index} outside batch of {world.batch_size}")
-        i = index
-        return cls(
-            sim_time_s=float(sim_time_s), step=int(world.step[i]), world_index=int(i),
-            pos_m=_copy_as(world.pos_m[i], np.float64), speed_m_s=_copy_as(world.speed_m_s[i], np.float64),
-            heading_rad=_copy_as(world.heading_rad[i], np.float64),
-            alive=_copy_as(world.alive[i], np.bool_), present=_copy_as(world.present[i], np.bool_),
-            slot=_copy_as(world.slot[i], np.int64), n_slots=int(world.n_slots[i]),
-            pa_center_m=_copy_as(world.pa_center_m[i], np.float64),
-            pa_radius_m=float(world.pa_radius_m[i]),
-            nfz_center_m=_copy_as(world.nfz_center_m[i], np.float64),
-            nfz_radius_m=_copy_as(world.nfz_radius_m[i], np.float64),
-            nfz_present=_copy_as(world.nfz_present[i], np.bool_),
-            outcome=int(world.outcome[i]),
-        )
+        return _unpack_frame(*frame_fields(world, index, sim_time_s))
 
     def to_world(self) -> World:
         """A one-world batch holding exactly this frame (the dtypes of `sim.world.World`)."""
@@ -103,14 +83,23 @@ class WorldFrame:
                      step=np.array([f.step for f in frames], np.int64),
                      outcome=np.array([f.outcome for f in frames], np.int8))
 
-    def __reduce__(self):
-        """Pickled compactly (the log's writer process receives one per step): the arrays as one bytes blob."""
+    @staticmethod
+    def from_fields(fields: tuple) -> "WorldFrame":
+        """The frame of `frame_fields(...)` or `frame.fields()`."""
+        return _unpack_frame(*fields)
+
+    def fields(self) -> tuple:
+        """The frame as plain data: `_unpack_frame(*frame.fields())` is the same frame (see `frame_fields`)."""
         blob = b"".join((self.pos_m.tobytes(), self.speed_m_s.tobytes(), self.heading_rad.tobytes(),
                          self.slot.tobytes(), self.nfz_center_m.tobytes(), self.nfz_radius_m.tobytes(),
                          self.pa_center_m.tobytes(), self.alive.tobytes(), self.present.tobytes(),
                          self.nfz_present.tobytes()))
-        return _unpack_frame, (self.sim_time_s, self.step, self.world_index, self.n_slots, self.pa_radius_m,
-                               self.outcome, self.pos_m.shape[0], self.nfz_radius_m.shape[0], blob)
+        return (self.sim_time_s, self.step, self.world_index, self.n_slots, self.pa_radius_m, self.outcome,
+                self.pos_m.shape[0], self.nfz_radius_m.shape[0], blob)
+
+    def __reduce__(self):
+        """Pickled compactly: the arrays as one bytes blob."""
+        return _unpack_frame, self.fields()
 
     def to_json(self) -> dict:
         """The `swarm.WorldState` body (see docs/LOG_SCHEMA.md)."""
@@ -140,6 +129,36 @@ class WorldFrame:
             nfz_present=np.asarray(body["nfz_present"], bool),
             outcome=OUTCOME_BY_NAME.get(body["outcome"], -1),
         )
+
+
+def _bytes_as(values: np.ndarray, dtype) -> bytes:
+    return values.tobytes() if values.dtype == dtype else values.astype(dtype).tobytes()
+
+
+def frame_fields(world: World, index: int, sim_time_s: float) -> tuple:
+    """`WorldFrame.from_world(world, index, sim_time_s).fields()` without building the frame: row `index` as
+    (sim_time_s, step, world_index, n_slots, pa_radius_m, outcome, A, K, blob); blob layout: see `_unpack_frame`."""
+    if not 0 <= index < world.batch_size:
+        raise IndexError(f"world index {index} outside batch of {world.batch_size}")
+    i, f64 = index, np.float64
+    blob = b"".join((_bytes_as(world.pos_m[i], f64), _bytes_as(world.speed_m_s[i], f64),
+                     _bytes_as(world.heading_rad[i], f64), _bytes_as(world.slot[i], np.int64),
+                     _bytes_as(world.nfz_center_m[i], f64), _bytes_as(world.nfz_radius_m[i], f64),
+                     _bytes_as(world.pa_center_m[i], f64), _bytes_as(world.alive[i], np.bool_),
+                     _bytes_as(world.present[i], np.bool_), _bytes_as(world.nfz_present[i], np.bool_)))
+    return (float(sim_time_s), int(world.step[i]), int(i), int(world.n_slots[i]), float(world.pa_radius_m[i]),
+            int(world.outcome[i]), world.pos_m.shape[1], world.nfz_radius_m.shape[1], blob)
+
+
+def may_have_events(prev: tuple | None, cur: tuple) -> bool:
+    """False only where `events_between` of the two frames (as `frame_fields`) is certainly empty: the same
+    shapes, the step not reset, the same alive flags and the same outcome."""
+    if prev is None or prev[6:8] != cur[6:8] or cur[1] < prev[1] or cur[1] == 0 and prev[1] != 0 \
+            or prev[5] != cur[5]:
+        return True
+    A, K = cur[6], cur[7]
+    at = 8 * (5 * A + 3 * K + 2)          # the alive flags in the blob
+    return prev[8][at:at + A] != cur[8][at:at + A]
 
 
 def _unpack_frame(sim_time_s, step, world_index, n_slots, pa_radius_m, outcome, A, K, blob) -> WorldFrame:
@@ -198,11 +217,12 @@ def _array_unwire(wire):
     return None if wire is None else np.frombuffer(wire[0], np.dtype(wire[2])).reshape(wire[1])
 
 
-def pack_step(frame: WorldFrame, t_ns: int, events: list[Event], size_m: tuple[float, float], obs, actions,
+def pack_step(fields: tuple, t_ns: int, events: list[Event], size_m: tuple[float, float], obs, actions,
               rewards) -> tuple:
-    """The `world` item of one step, as plain data: ("world", frame fields, t_ns, events, size_m, obs, actions,
-    rewards); obs is an array or `logs.runlog.OBSERVE` (a string). `unpack_step` gives back the objects."""
-    return ("world", frame.__reduce__()[1], t_ns,
+    """The `world` item of one step, as plain data: ("world", frame fields (`frame_fields`, `WorldFrame.fields`),
+    t_ns, events, size_m, obs, actions, rewards); obs is an array or `logs.runlog.OBSERVE` (a string).
+    `unpack_step` gives back the objects."""
+    return ("world", fields, t_ns,
             [(ev.kind, ev.agent, ev.where_m, ev.sim_time_s) for ev in events], size_m,
             obs if isinstance(obs, str) else _array_wire(obs), _array_wire(actions), _array_wire(rewards))
 

@@ -25,7 +25,7 @@ from mcap_protobuf.schema import build_file_descriptor_set
 
 from logs import foxglove_msgs as fox
 from logs import schemas as S
-from logs.frame import Event, WorldFrame, events_between, pack_step
+from logs.frame import Event, WorldFrame, events_between, frame_fields, may_have_events, pack_step
 from logs.writer import McapRunWriter
 from sim.config import ScenarioConfig
 from sim.world import World
@@ -51,10 +51,11 @@ class RunLog:
 
     def __init__(self, writer: McapRunWriter, cfg: ScenarioConfig | None, world_index: int, rerun_sink=None):
         self._w = writer
+        self._write_frame = writer.write_frame   # the hot path of a bridge run, looked up once
         self._cfg = cfg
         self.world_index = int(world_index)
         self._rerun = rerun_sink
-        self._prev_frame: WorldFrame | None = None
+        self._prev_fields: tuple | None = None    # the last step logged, as frame_fields
         self._n_world_frames = 0
         self._json_schema: dict[str, int] = {}
         self._channels: dict[str, int] = {}
@@ -143,19 +144,24 @@ class RunLog:
         if sim_time_s is None:
             sim_time_s = self._n_world_frames * cfg.dt_s
         self._n_world_frames += 1
-        frame = WorldFrame.from_world(world, i, sim_time_s)
-        events = events_between(self._prev_frame, frame)
-        self._prev_frame = frame
+        fields = frame_fields(world, i, sim_time_s)
+        prev, self._prev_fields = self._prev_fields, fields
+        frame = None
+        if may_have_events(prev, fields):  # else events_between would find none: skip building the frames
+            frame = WorldFrame.from_fields(fields)
+            events = events_between(None if prev is None else WorldFrame.from_fields(prev), frame)
+        else:
+            events = []
         if cfg is not self._sent_cfg:
             self._w.add_config(cfg)
             self._sent_cfg = cfg
         o = OBSERVE if isinstance(obs, str) and obs == OBSERVE else _row(obs, i, 3)
         a, r = _row(actions, i, 3), _row(rewards, i, 2)
         self._w.write_world(self._channels[S.T_WORLD_STATE],
-                            pack_step(frame, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
+                            pack_step(fields, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
         if self._rerun is not None:
-            self._rerun.log_frame(frame, cfg, wall_time_s=t_ns * 1e-9, events=events,
-                                  rewards=None if r is None else r.tolist())
+            self._rerun.log_frame(frame or WorldFrame.from_fields(fields), cfg, wall_time_s=t_ns * 1e-9,
+                                  events=events, rewards=None if r is None else r.tolist())
         return events
 
     def log_metadata(self, name: str, record: dict[str, str]) -> None:
@@ -172,7 +178,7 @@ class RunLog:
             ch = self._mavlink[(sysid, direction)] = self._mavlink_channel(sysid, direction, dialect)
         if type(raw) is not bytes:
             raw = bytes(raw)
-        return self._w.write_frame(ch, time.time_ns() if t_ns is None else t_ns, raw)
+        return self._write_frame(ch, time.time_ns() if t_ns is None else t_ns, raw)
 
     def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
         """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""

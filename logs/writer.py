@@ -18,7 +18,8 @@ exits without a footer or run-end record (the run was cut short).
 `process=False` runs the same sink in a thread of this process instead (no second interpreter; serialisation
 then shares the caller's GIL).
 
-Messages are `write(ready bytes)`, `write_frame(raw MAVLink frame)`, `write_encoded(codec, payload)` with a codec of `logs.encode.CODECS`
+Messages are `write(ready bytes)`, `write_frame(raw MAVLink frame)`, `write_encoded(codec, payload)` with a codec
+of `logs.encode.CODECS`
 (`json`: a JSON-able body; `log`: (text, time_ns, level, name)), or `write_world(item)`: one world step that
 the sink expands into its messages (`logs.encode.WorldExpander`).
 """

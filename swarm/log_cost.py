@@ -74,8 +74,9 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
         if sink is not None:
             sink.close()
     total_s, cpu_s = time.perf_counter() - t0, time.process_time() - cpu0
-    return {"fly_s": fly_s, "total_s": total_s, "cpu_s": cpu_s, "writer_cpu_s": _children_cpu_s() - child0, "ticks": report.control.ticks, "written": stats["written"],
-            "dropped": stats["dropped"], "lost": dict(report.control.lost)}
+    return {"fly_s": fly_s, "total_s": total_s, "cpu_s": cpu_s, "writer_cpu_s": _children_cpu_s() - child0,
+            "ticks": report.control.ticks, "written": stats["written"], "dropped": stats["dropped"],
+            "lost": dict(report.control.lost)}
 
 
 def _cost(with_s: float, without_s: float) -> float:
@@ -154,15 +155,17 @@ def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS)
           f"{TIME_LIMIT_S:g} s limit; {rounds} rounds, conditions alternating)")
     flight = run_flight_log_cost(rounds, progress=print)
     base = flight["conditions"]["off"]
+    load = ", ".join(f"{x:.1f}" for x in flight["load_average"] or [])
     print(f"  no log: wall median {base['median_wall_s']:.3f} s, best {base['best_wall_s']:.3f} s; process CPU "
-          f"median {base['median_cpu_s']:.3f} s; load average {', '.join(f'{x:.1f}' for x in flight['load_average'] or [])}")
+          f"median {base['median_cpu_s']:.3f} s; load average {load}")
     for c, r in flight["conditions"].items():
         if c == "off":
             continue
-        print(f"  {c:9s} wall median {r['median_wall_s']:.3f} s ({100 * r['cost']:+.1f}%), best {r['best_wall_s']:.3f} s "
-              f"({100 * r['cost_best']:+.1f}%), paired by round {100 * r['cost_paired']:+.1f}%; CPU {r['median_cpu_s']:.3f}"
-              f" + writer {r['median_writer_cpu_s']:.3f} s ({100 * r['cpu_cost']:+.1f}%, paired "
-              f"{100 * r['cpu_cost_paired']:+.1f}%); {r['ticks'][0]} ticks, {r['messages_per_run']} messages, "
+        print(f"  {c:9s} wall median {r['median_wall_s']:.3f} s ({100 * r['cost']:+.1f}%), best "
+              f"{r['best_wall_s']:.3f} s ({100 * r['cost_best']:+.1f}%), paired by round "
+              f"{100 * r['cost_paired']:+.1f}%;"
+              f" CPU {r['median_cpu_s']:.3f} + writer {r['median_writer_cpu_s']:.3f} s ({100 * r['cpu_cost']:+.1f}%,"
+              f" paired {100 * r['cpu_cost_paired']:+.1f}%); {r['ticks'][0]} ticks, {r['messages_per_run']} messages, "
               f"{r['dropped']} dropped")
     print(f"  logging (MCAP) costs {100 * flight['cost']:.1f}% of the run's wall time (paired median): "
           + ("meets" if flight["meets_target"] else "misses") + f" the {100 * TARGET_COST:.0f}% target"

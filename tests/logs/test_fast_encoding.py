@@ -1,4 +1,5 @@
-"""The writer's fast encoders write what the libraries write: Foxglove bytes as protobuf does, JSON values as json does."""
+"""The log's fast paths write what the libraries write: Foxglove bytes as protobuf, JSON values as json, MCAP records
+as mcap; world steps travel to the writer process as plain data and come back the same."""
 
 import math
 
@@ -146,7 +147,8 @@ def test_a_packed_world_step_unpacks_to_the_same_step():
     events = [Event("lost", 2, (1.5, -2.0), 3.25), Event("episode_start", -1, (250.0, 250.0), 0.0)]
     actions, rewards = rng.normal(size=(7, 2)), rng.normal(size=7).astype(np.float32)
     for obs in ("observe", rng.normal(size=(7, 16)).astype(np.float32), None):
-        item = pickle.loads(pickle.dumps(pack_step(frame, 12345, events, (500.0, 400.0), obs, actions, rewards)))
+        item = pack_step(frame.fields(), 12345, events, (500.0, 400.0), obs, actions, rewards)
+        item = pickle.loads(pickle.dumps(item))
         kind, f, t_ns, evs, size_m, o, a, r = unpack_step(item)
         assert (kind, t_ns, evs, size_m) == ("world", 12345, events, (500.0, 400.0))
         assert f.to_json() == frame.to_json() and f.outcome == frame.outcome
@@ -173,3 +175,29 @@ def test_raw_frames_keep_their_sequence_byte():
     got = [(m.sequence, m.data, m.log_time, m.publish_time) for _, _, m in
            make_reader(io.BytesIO(out.getvalue())).iter_messages(log_time_order=False)]
     assert got == [(mavlink_seq(f), f, 100 + k, 100 + k) for k, f in enumerate(frames)]
+
+
+def test_frame_fields_and_the_event_shortcut():
+    """frame_fields is from_world's frame as plain data; may_have_events is False only where events_between is
+    empty, over episodes with lost agents, outcomes and resets."""
+    from logs.frame import events_between, frame_fields, may_have_events
+    from sim.world import World
+
+    rng = np.random.default_rng(8)
+    prev = prev_frame = None
+    seen = 0
+    for k in range(400):
+        f = _frame(rng)
+        step = 0 if k % 50 == 0 else k % 50
+        alive = np.ones(7, bool) if k % 7 else rng.random(7) < 0.8
+        f = WorldFrame(**{**f.__dict__, "step": step, "alive": alive, "outcome": int(k % 50 == 49)})
+        world = World.concat([f.to_world(), _frame(rng).to_world()])
+        fields = frame_fields(world, 0, f.sim_time_s)
+        assert fields == f.fields() and WorldFrame.from_fields(fields).to_json() == f.to_json()
+        assert WorldFrame.from_world(world, 0, f.sim_time_s).to_json() == f.to_json()
+        events = events_between(prev_frame, f)
+        if not may_have_events(prev, fields):
+            assert events == []
+        seen += bool(events)
+        prev, prev_frame = fields, f
+    assert seen > 20
