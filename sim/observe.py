@@ -18,6 +18,10 @@ could neither guard the PA nor tell the enemy's speed and course. Appended, afte
                                                    wrapped (0: flying straight away, +-1: straight at this UAV)
     target_speed / (this UAV's own maximum speed)  so a pursuer reads the speed ratio off the enemy
     post_dist / diagonal, post_bearing / pi        pursuers: their guard post (`sim.guard`); the enemy: zeros
+Version 3 appends 2 more (project choice): the nearest NFZ edge, all round (NFZs are on the mission map, so
+not limited to the radar fan, whose unlabelled tracks do not say which is an NFZ):
+    nfz_dist / radar_range_m (clipped to 1), nfz_bearing / pi     (1, 0) when there is no NFZ
+Measured reason: a cloned policy without them lost 0.5 pursuers per episode to NFZ collisions (docs/RESULTS.md).
 The first 16 values are unchanged, so `obs[..., :PAPER_OBS_DIM]` is the paper's observation.
 """
 
@@ -30,15 +34,16 @@ import numpy as np
 from sim.config import ScenarioConfig
 from sim.encircle import rendezvous_points
 from sim.geometry import Geometry, geometry, wrap_pi_fast
+from sim.frames import wrap_pi
 from sim.guard import guard_posts
 from sim.sensing import N_TRACK_SLOTS, radar
 from sim.world import World, speed_limits
 
-OBS_VERSION = 2
+OBS_VERSION = 3
 PAPER_FIELDS: tuple[str, ...] = ("x", "y", "speed", "heading", "goal_dist", "goal_bearing") + tuple(
     f"track{k}_{part}" for k in range(N_TRACK_SLOTS) for part in ("dist", "bearing"))
 EXTRA_FIELDS: tuple[str, ...] = ("pa_dist", "pa_bearing", "target_dist", "target_bearing", "target_course",
-                                 "target_speed", "post_dist", "post_bearing")
+                                 "target_speed", "post_dist", "post_bearing", "nfz_dist", "nfz_bearing")
 OBS_FIELDS: tuple[str, ...] = PAPER_FIELDS + EXTRA_FIELDS
 PAPER_OBS_DIM = len(PAPER_FIELDS)
 OBS_DIM = len(OBS_FIELDS)
@@ -124,8 +129,26 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     extra[..., 4] = turn[..., 4]
     np.divide(target_speed, v_max, out=extra[..., 5])
     extra[..., 6:8] = polar[:, :, 3]
+    _nearest_nfz(world, geom, cfg, extra[..., 8:10])
     obs *= world.alive.astype(np.float32)[..., None]   # (a float32 factor: no bool-to-float cast in the loop)
     return obs
+
+
+def _nearest_nfz(world: World, geom: Geometry, cfg: ScenarioConfig, out: np.ndarray) -> None:
+    """Write (edge distance / radar range clipped to 1, bearing of its centre / pi) of each UAV's nearest NFZ
+    into `out` [B, A, 2]; (1, 0) without NFZs."""
+    A = world.n_agents
+    edge = geom.dist_m[:, :, A:]                                                                   # [B, A, K]
+    if edge.shape[-1] == 0:
+        out[..., 0], out[..., 1] = 1.0, 0.0
+        return
+    k = np.argmin(edge, axis=2)[..., None]                                                         # [B, A, 1]
+    d = np.take_along_axis(edge, k, axis=2)[..., 0]
+    dx = np.take_along_axis(geom.dx_m[:, :, A:], k, axis=2)[..., 0]
+    dy = np.take_along_axis(geom.dy_m[:, :, A:], k, axis=2)[..., 0]
+    present = np.isfinite(d)
+    out[..., 0] = np.where(present, np.clip(d, 0.0, cfg.radar_range_m) / cfg.radar_range_m, 1.0)
+    out[..., 1] = np.where(present, wrap_pi(world.heading_rad - np.arctan2(dy, dx)) / np.pi, 0.0)
 
 
 @functools.lru_cache(maxsize=64)

@@ -56,7 +56,23 @@ def test_observation_by_hand():
     assert abs(enemy["target_course"]) == pytest.approx(1.0)
     assert enemy["target_speed"] == pytest.approx(2.0 / 3.5)
     assert enemy["post_dist"] == 0 and enemy["post_bearing"] == 0
+    assert pursuer["nfz_dist"] == 1 and pursuer["nfz_bearing"] == 0   # no NFZ: (1, 0)
     assert np.all(obs[1:-1] == 0)  # absent slots observe zeros
+
+
+def test_nearest_nfz_by_hand():
+    cfg = ScenarioConfig(n_nfz=2)
+    # Pursuer at (200, 250) facing east; NFZs of radius 20 centred 50 m north (edge 30 m) and 90 m west (edge 70 m)
+    w = build_world(cfg, [[200.0, 250.0]], 2.0, 0.0, [290.0, 250.0], 2.0, math.pi, [100.0, 100.0],
+                    nfz_center_m=[[200.0, 300.0], [110.0, 250.0]], nfz_radius_m=[20.0, 20.0])
+    pursuer = dict(zip(OBS_FIELDS, observe(w, cfg)[0, 0]))
+    assert pursuer["nfz_dist"] == pytest.approx(30.0 / cfg.radar_range_m)
+    assert pursuer["nfz_bearing"] == pytest.approx(-0.5)     # heading 0 minus bearing +pi/2, over pi
+    enemy = dict(zip(OBS_FIELDS, observe(w, cfg)[0, -1]))
+    assert enemy["nfz_dist"] == pytest.approx((math.hypot(90.0, 50.0) - 20.0) / cfg.radar_range_m)
+    far = build_world(cfg, [[200.0, 250.0]], 2.0, 0.0, [450.0, 450.0], 2.0, math.pi, [100.0, 100.0],
+                      nfz_center_m=[[200.0, 300.0]], nfz_radius_m=[20.0])
+    assert observe(far, cfg)[0, -1, OBS_FIELDS.index("nfz_dist")] == 1.0   # beyond radar range: clipped
 
 
 def test_rewards_by_hand():
