@@ -2,7 +2,8 @@
 
 `tcp:HOST:PORT` is a non-blocking socket of our own (so a closed peer is a closed link, not a reconnect loop);
 `udpin:`, `udpout:`, `udp:` and serial devices (`/dev/ttyACM0,57600`) are opened by pymavlink's `mavutil`.
-Every frame read or written can be handed to a tap (the run log) as the exact bytes on the wire.
+Every frame read or written can be handed to a tap (the run log) as the exact bytes on the wire: one call a read
+(its good frames, in order) and one a frame sent.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from bridge.errors import LinkError
 from bridge.wire import new_codec
 
 READ_BYTES = 65536
-Tap = Callable[[bytes, str, int], None]      # (frame, "from_vehicle" | "to_vehicle", wall time ns)
+Tap = Callable[[list, str, int], None]       # ([frame, ...], "from_vehicle" | "to_vehicle", wall time ns)
 
 
 class Link:
@@ -87,16 +88,18 @@ class Link:
 
     def decode(self, data: bytes, now_ns: int) -> list:
         """The messages in `data` (bytes as read from the link at now_ns), through this link's codec; bad frames
-        counted and dropped, good ones handed to the tap. `bridge.replay_check` feeds recorded bytes here."""
+        counted and dropped, good ones handed to the tap in one call (each frame's bytes as parsed: the frame as on
+        the wire). `bridge.replay_check` feeds recorded bytes here."""
         good = []
         for msg in self.codec.parse_buffer(data) or ():
             if msg.get_type() == "BAD_DATA":
                 self.counters["bad_frame"] += 1
                 continue
-            self.counters["rx"] += 1
-            if self.tap is not None:
-                self.tap(bytes(msg.get_msgbuf()), "from_vehicle", now_ns)
             good.append(msg)
+        if good:
+            self.counters["rx"] += len(good)
+            if self.tap is not None:
+                self.tap([msg.get_msgbuf() for msg in good], "from_vehicle", now_ns)
         return good
 
     def send(self, msg) -> None:
@@ -104,7 +107,7 @@ class Link:
             return
         data = msg.pack(self.codec)
         if self.tap is not None:
-            self.tap(data, "to_vehicle", time.time_ns())
+            self.tap([data], "to_vehicle", time.time_ns())
         self.counters["tx"] += 1
         if self._sock is None:
             try:

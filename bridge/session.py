@@ -188,10 +188,8 @@ class Bridge:
     def _tap(self, vehicle: VehicleState):
         log = self.log
 
-        def tap(frame: bytes, direction: str, t_ns: int) -> None:
-            if direction == "from_vehicle":
-                sysid = frame[5] if frame[:1] == b"\xfd" else frame[3]
-            else:
-                sysid = vehicle.sysid or 0
-            log.log_mavlink(frame, direction, sysid, t_ns=t_ns, dialect=DIALECT)
+        def tap(frames: list, direction: str, t_ns: int) -> None:
+            # from the vehicle: each frame on its sender's channel (its header's system id); to it: the vehicle's
+            log.log_mavlink_frames(frames, direction, t_ns, None if direction == "from_vehicle" else vehicle.sysid or 0,
+                                   DIALECT)
         return tap

@@ -5,6 +5,7 @@
     with RunLog.open("runs/demo/run.mcap", meta, cfg=cfg) as log:
         log.log_world(world, cfg, sim_time_s=t, obs=obs, actions=actions, rewards=rewards)   # world row 0
         log.log_mavlink(frame_bytes, "from_vehicle", sysid=2)          # receive time = now
+        log.log_mavlink_frames([frame, frame, ...], "from_vehicle", t_ns=t)  # one read's frames, one call
         log.log_telemetry(2, "GLOBAL_POSITION_INT", {"lat": ..., ...}, time_s=t)
         log.log_setpoint(2, "SET_POSITION_TARGET_LOCAL_NED", {"vn_m_s": 1.0, ...}, time_s=t)
         log.log_link_event(2, "lost", "no HEARTBEAT for 1.5 s", time_s=t)
@@ -180,6 +181,28 @@ class RunLog:
             raw = bytes(raw)
         return self._write_frame(ch, time.time_ns() if t_ns is None else t_ns, raw)
 
+    def log_mavlink_frames(self, frames: list, direction: str, t_ns: int | None = None, sysid: int | None = None,
+                           dialect: str = "ardupilotmega") -> bool:
+        """The raw frames of one read (or one send), exactly as on the wire, in order, all with receive (or send)
+        time t_ns (default now): one call and one queue entry for the lot, one message a frame in the file (as
+        `log_mavlink` of each). sysid None: each frame's channel is its own header's system id. The frames (bytes
+        or bytearray) must not change later."""
+        if t_ns is None:
+            t_ns = time.time_ns()
+        if sysid is None:
+            ids = {f[5] if f[0] == 0xFD else f[3] for f in frames}
+            if len(ids) > 1:                         # frames of several systems in one read: one by one, in order
+                for f in frames:
+                    self.log_mavlink(f, direction, f[5] if f[0] == 0xFD else f[3], t_ns, dialect)
+                return True
+            if not ids:
+                return True
+            sysid = ids.pop()
+        ch = self._mavlink.get((sysid, direction))
+        if ch is None:
+            ch = self._mavlink[(sysid, direction)] = self._mavlink_channel(sysid, direction, dialect)
+        return self._w.write_frames(ch, t_ns, frames)
+
     def log_telemetry(self, sysid: int, msg_type: str, fields: dict, time_s: float, t_ns: int | None = None) -> bool:
         """A decoded MAVLink message from vehicle `sysid` (fields as pymavlink's to_dict(), units as MAVLink's)."""
         ch = self._telemetry.get(sysid)
@@ -191,10 +214,14 @@ class RunLog:
 
     def log_setpoint(self, sysid: int, kind: str, fields: dict[str, float], time_s: float,
                      t_ns: int | None = None) -> bool:
-        body = {"sysid": int(sysid), "time_s": float(time_s), "kind": kind,
-                "fields": {k: float(v) for k, v in fields.items()}}
+        return self.log_setpoint_values(sysid, kind, tuple(fields), tuple(fields.values()), time_s, t_ns)
+
+    def log_setpoint_values(self, sysid: int, kind: str, names: tuple[str, ...], values: tuple[float, ...],
+                            time_s: float, t_ns: int | None = None) -> bool:
+        """`log_setpoint` with the fields as names and values (plain tuples: the writer builds the JSON; the
+        same message). Pass the same `names` tuple for every setpoint of a kind."""
         return self._w.write_encoded(self._channels[S.T_SETPOINTS], time.time_ns() if t_ns is None else t_ns,
-                                     "json", body)
+                                     "setpoint", (sysid, time_s, kind, names, values))
 
     def log_link_event(self, sysid: int, kind: str, detail: str = "", time_s: float = 0.0,
                        t_ns: int | None = None) -> bool:

@@ -18,10 +18,11 @@ exits without a footer or run-end record (the run was cut short).
 `process=False` runs the same sink in a thread of this process instead (no second interpreter; serialisation
 then shares the caller's GIL).
 
-Messages are `write(ready bytes)`, `write_frame(raw MAVLink frame)`, `write_encoded(codec, payload)` with a codec
-of `logs.encode.CODECS`
-(`json`: a JSON-able body; `log`: (text, time_ns, level, name)), or `write_world(item)`: one world step that
-the sink expands into its messages (`logs.encode.WorldExpander`).
+Messages are `write(ready bytes)`, `write_frame(raw MAVLink frame)`, `write_frames(the raw frames of one read:
+one queue entry, a message a frame)`, `write_encoded(codec, payload)` with a codec of `logs.writer_proc.CODECS`
+(`json`: a JSON-able body; `log`: (text, time_ns, level, name); `setpoint`: a setpoint as a tuple, see
+`logs.writer_proc.encode_setpoint`), or `write_world(item)`: one world step that the sink expands into its
+messages (`logs.encode.WorldExpander`).
 """
 
 from __future__ import annotations
@@ -228,9 +229,27 @@ class McapRunWriter:
         queue.append((channel_id, log_time_ns, frame))
         return True
 
+    def write_frames(self, channel_id: int, log_time_ns: int, frames: list) -> bool:
+        """Enqueue the raw MAVLink frames of one read (or one send): one queue entry, one message a frame in the
+        file, in order, each with log time log_time_ns (as write_frame). `frames` (bytes or bytearray each) must
+        not change later. Dropped whole when the queue is full (each frame counted)."""
+        if not frames:
+            return True
+        queue = self._queue
+        n = len(queue)
+        if n >= self._queue_max or self._error is not None or self._closed:
+            self.dropped += len(frames) - 1
+            self.dropped_by_topic[self._topics[channel_id - 1]] += len(frames) - 1
+            return self._drop(channel_id)
+        if n > self.queue_high_water:
+            self.queue_high_water = n
+        self.enqueued += len(frames)
+        queue.append((channel_id, log_time_ns, frames))
+        return True
+
     def write_encoded(self, channel_id: int, log_time_ns: int, codec: str, payload: object,
                       publish_time_ns: int | None = None, sequence: int = 0) -> bool:
-        """Enqueue `payload` (plain data), serialised by `logs.encode.CODECS[codec]` in the writer. The payload
+        """Enqueue `payload` (plain data), serialised by `logs.writer_proc.CODECS[codec]` in the writer. The payload
         must not change later."""
         if not self._admit(channel_id):
             return False

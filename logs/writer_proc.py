@@ -26,7 +26,7 @@ from mcap.opcode import Opcode
 from mcap.records import Chunk, ChunkIndex, MessageIndex
 from mcap.writer import CompressionType, IndexType, Writer
 
-from logs.encode import CODECS, WorldExpander
+from logs.encode import CODECS as _ENCODE_CODECS, WorldExpander, encode_json
 from logs.frame import unpack_step
 from logs.schemas import METADATA_END, PROFILE
 
@@ -35,6 +35,17 @@ _HEADER = struct.Struct("<I")
 _MESSAGE = struct.Struct("<BQHIQQ")       # MCAP Message record: opcode 0x05, length, channel, sequence, times
 _MESSAGE_OPCODE = 0x05
 _INDEX_HEAD = struct.Struct("<BQHI")   # MCAP MessageIndex record: opcode, length, channel, records length
+
+
+def encode_setpoint(payload: tuple) -> bytes:
+    """payload: (sysid, time_s, kind, field names, field values) -> the `/control/setpoints` JSON, the same bytes
+    as `RunLog.log_setpoint` of `{name: value}` (the caller sends plain tuples; the dict is built here)."""
+    sysid, time_s, kind, names, values = payload
+    return encode_json({"sysid": int(sysid), "time_s": float(time_s), "kind": kind,
+                        "fields": {k: float(v) for k, v in zip(names, values)}})
+
+
+CODECS = {**_ENCODE_CODECS, "setpoint": encode_setpoint}
 
 
 class _FastIndex(MessageIndex):
@@ -190,8 +201,14 @@ class McapSink:
             if type(kind) is int:
                 if len(item) == 3:           # a raw MAVLink frame (McapRunWriter.write_frame); seq: mavlink_seq
                     channel_id, log_ns, raw = item
-                    add(channel_id, log_ns, raw, log_ns,
-                        raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0))
+                    if type(raw) is list:    # one read's frames (McapRunWriter.write_frames)
+                        for raw in raw:
+                            add(channel_id, log_ns, raw, log_ns,
+                                raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0))
+                        n += len(item[2]) - 1
+                    else:
+                        add(channel_id, log_ns, raw, log_ns,
+                            raw[4] if raw[:1] == b"\xfd" and len(raw) > 4 else (raw[2] if len(raw) > 2 else 0))
                 else:
                     channel_id, log_ns, pub_ns, seq, payload, codec = item
                     add(channel_id, log_ns, payload if codec is None else CODECS[codec](payload), pub_ns, seq)

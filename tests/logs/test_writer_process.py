@@ -129,6 +129,50 @@ def test_forked_exec_and_thread_writers_write_the_same_messages(tmp_path, monkey
     assert forked == threaded == execd
 
 
+def _frames_run(path, batched: bool):
+    """Reads of MAVLink 2 frames of vehicle 2 (one read with vehicle 3's and a MAVLink 1 frame in it), sends to
+    vehicle 2, and setpoints; logged one frame a call, or one call a read."""
+    log = RunLog.open(path, {"command": "test"})
+    v1 = bytearray(mavlink_frames(3, 9)[0])
+    v1[0] = 0xFE                                  # a MAVLink 1 header: system id at byte 3
+    v1[3] = 3
+    for k in range(30):
+        t = 1_000 + 10 * k
+        read = [bytearray(mavlink_frames(2, k + j)[0]) for j in range(k % 4 + 1)]
+        if k == 7:
+            read[1:1] = [mavlink_frames(3, k)[0], bytes(v1)]
+        down = mavlink_frames(2, k)[1]
+        if batched:
+            log.log_mavlink_frames(read, "from_vehicle", t_ns=t)
+            log.log_mavlink_frames([down], "to_vehicle", t_ns=t + 1, sysid=2)
+            log.log_setpoint_values(2, "SET_POSITION_TARGET_LOCAL_NED", ("vn_m_s", "type_mask"), (1.5 + k, 0x9C7),
+                                    time_s=k * 0.1, t_ns=t + 2)
+        else:
+            for f in read:
+                log.log_mavlink(f, "from_vehicle", f[5] if f[0] == 0xFD else f[3], t_ns=t)
+            log.log_mavlink(down, "to_vehicle", 2, t_ns=t + 1)
+            log.log_setpoint(2, "SET_POSITION_TARGET_LOCAL_NED", {"vn_m_s": 1.5 + k, "type_mask": 0x9C7},
+                             time_s=k * 0.1, t_ns=t + 2)
+    stats = log.close()
+    return [(m.topic, m.log_time_ns, m.sequence, m.data) for m in open_run(path).messages()], stats
+
+
+def test_one_call_a_read_writes_what_one_call_a_frame_writes(tmp_path):
+    batched, stats = _frames_run(tmp_path / "batched.mcap", batched=True)
+    single, _ = _frames_run(tmp_path / "single.mcap", batched=False)
+    assert batched == single
+    assert stats["enqueued"] == stats["written"] == len(single) == 30 + sum(k % 4 + 1 for k in range(30)) + 2 + 30
+    assert {t for t, *_ in single} == {"/mavlink/2/from_vehicle", "/mavlink/3/from_vehicle", "/mavlink/2/to_vehicle",
+                                       S.T_SETPOINTS}
+
+
+def test_a_dropped_read_counts_every_frame(tmp_path):
+    log = RunLog.open(tmp_path / "full.mcap", {"command": "test"}, queue_max=0)
+    assert not log.log_mavlink_frames([mavlink_frames(2, k)[0] for k in range(3)], "from_vehicle", t_ns=1)
+    stats = log.close()
+    assert stats["dropped"] == 3 and stats["dropped_by_topic"] == {"/mavlink/2/from_vehicle": 3}
+
+
 def test_a_stalled_writer_costs_drops_not_a_blocked_caller(tmp_path):
     log = RunLog.open(tmp_path / "stalled.mcap", {"command": "test"}, queue_max=5000)
     pid = log._w._pid
