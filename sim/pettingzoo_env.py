@@ -66,35 +66,48 @@ class PursuitParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, np.ndarray]):
         if self.world is None:
             raise RuntimeError("call reset() before step()")
-        batch = self._zero_actions.copy()
-        if actions:
-            try:
-                rows = [self._index[agent] for agent in actions]
-            except KeyError as err:
-                raise KeyError(f"unknown agent {err.args[0]!r}; agents are {self.agents}") from None
-            batch[0, rows] = np.asarray(list(actions.values()), dtype=np.float64).reshape(len(rows), 2)
-        self.world, result = step(self.world, batch, self.cfg)
+        self.world, result = step(self.world, self._action_batch(actions), self.cfg)
         obs = observe(self.world, self.cfg, result.geometry)[0]
-        reward = result.rewards[0].tolist()
-        lost = result.lost[0].tolist()
         outcome = int(self.world.outcome[0])
-        truncated = outcome == Outcome.TIMEOUT
-        ended = outcome != Outcome.RUNNING and not truncated
-        info = {"outcome": Outcome(outcome).name} if outcome != Outcome.RUNNING else None
-        observations, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
-        survivors = []
-        for agent in self.agents:
-            i = self._index[agent]
-            observations[agent] = obs[i]
-            rewards[agent] = reward[i]
-            term = ended or lost[i]
-            terms[agent] = term
-            truncs[agent] = truncated
-            infos[agent] = dict(info) if info else {}
-            if not (term or truncated):
-                survivors.append(agent)
-        self.agents = survivors
+        # plain Python values, one conversion per array (not one numpy scalar per agent)
+        agents, index = self.agents, self._index
+        rows = [index[agent] for agent in agents]
+        obs_rows = list(obs)
+        reward = result.rewards[0].tolist()
+        observations = {agent: obs_rows[i] for agent, i in zip(agents, rows)}
+        rewards = {agent: reward[i] for agent, i in zip(agents, rows)}
+        if outcome == Outcome.RUNNING:
+            lost = result.lost[0].tolist()
+            terms = {agent: lost[i] for agent, i in zip(agents, rows)}
+            truncs = dict.fromkeys(agents, False)
+            infos = {agent: {} for agent in agents}
+            self.agents = [agent for agent, i in zip(agents, rows) if not lost[i]]
+        else:  # every agent leaves: truncated at the time limit (unless lost in this step), else terminated
+            truncated = outcome == Outcome.TIMEOUT
+            if truncated:
+                lost = result.lost[0].tolist()
+                terms = {agent: lost[i] for agent, i in zip(agents, rows)}
+            else:
+                terms = dict.fromkeys(agents, True)
+            truncs = dict.fromkeys(agents, truncated)
+            name = Outcome(outcome).name
+            infos = {agent: {"outcome": name} for agent in agents}
+            self.agents = []
         return observations, rewards, terms, truncs, infos
+
+    def _action_batch(self, actions: dict[str, np.ndarray]) -> np.ndarray:
+        """[1, A, 2] float64 actions of the agents named in `actions`, zeros for the rest."""
+        if not actions:
+            return self._zero_actions.copy()
+        if list(actions) == self.possible_agents:  # every agent, in order: no scatter
+            return np.asarray(list(actions.values()), dtype=np.float64).reshape(self._zero_actions.shape)
+        try:
+            rows = [self._index[agent] for agent in actions]
+        except KeyError as err:
+            raise KeyError(f"unknown agent {err.args[0]!r}; agents are {self.agents}") from None
+        batch = self._zero_actions.copy()
+        batch[0, rows] = np.asarray(list(actions.values()), dtype=np.float64).reshape(len(rows), 2)
+        return batch
 
     def render(self):
         if self.render_mode is None:
