@@ -137,18 +137,25 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
 def _nearest_nfz(world: World, geom: Geometry, cfg: ScenarioConfig, out: np.ndarray) -> None:
     """Write (edge distance / radar range clipped to 1, bearing of its centre / pi) of each UAV's nearest NFZ
     into `out` [B, A, 2]; (1, 0) without NFZs."""
-    A = world.n_agents
-    edge = geom.dist_m[:, :, A:]                                                                   # [B, A, K]
-    if edge.shape[-1] == 0:
+    B, A, n_obj = geom.dist_m.shape
+    if n_obj == A:
         out[..., 0], out[..., 1] = 1.0, 0.0
         return
-    k = np.argmin(edge, axis=2)[..., None]                                                         # [B, A, 1]
-    d = np.take_along_axis(edge, k, axis=2)[..., 0]
-    dx = np.take_along_axis(geom.dx_m[:, :, A:], k, axis=2)[..., 0]
-    dy = np.take_along_axis(geom.dy_m[:, :, A:], k, axis=2)[..., 0]
-    present = np.isfinite(d)
-    out[..., 0] = np.where(present, np.clip(d, 0.0, cfg.radar_range_m) / cfg.radar_range_m, 1.0)
-    out[..., 1] = np.where(present, wrap_pi(world.heading_rad - np.arctan2(dy, dx)) / np.pi, 0.0)
+    flat = geom.dist_m[:, :, A:].argmin(axis=2)                                                  # [B, A]
+    flat += _nfz_starts(B, A, n_obj)                                           # flat index into [B, A, A+K]
+    d = geom.dist_m.reshape(-1)[flat]
+    dx, dy = geom.offset_m.reshape(2, -1)[:, flat]
+    # an absent NFZ is at distance inf, which clips to the range: 1 (the argmin finds one only when all are absent)
+    np.divide(np.minimum(np.maximum(d, 0.0), cfg.radar_range_m), cfg.radar_range_m, out=out[..., 0])
+    out[..., 1] = np.where(d < np.inf, wrap_pi(world.heading_rad - np.arctan2(dy, dx)) / np.pi, 0.0)
+
+
+@functools.lru_cache(maxsize=64)
+def _nfz_starts(B: int, A: int, n_obj: int) -> np.ndarray:
+    """[B, A] int64 flat index into [B, A, n_obj] of each row's first NFZ (object A); read-only."""
+    starts = (np.arange(B * A, dtype=np.int64) * n_obj + A).reshape(B, A)
+    starts.flags.writeable = False
+    return starts
 
 
 @functools.lru_cache(maxsize=64)
