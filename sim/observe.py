@@ -34,7 +34,6 @@ import numpy as np
 from sim.config import ScenarioConfig
 from sim.encircle import rendezvous_points
 from sim.geometry import Geometry, geometry, wrap_pi_fast
-from sim.frames import wrap_pi
 from sim.guard import guard_posts
 from sim.sensing import N_TRACK_SLOTS, radar
 from sim.world import World, speed_limits
@@ -80,42 +79,48 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     tracks = radar(world, geom, cfg)
     _, v_max = speed_limits(cfg, world.n_agents)
     B, A = world.alive.shape
+    n_obj = geom.dist_m.shape[2]
     pos, heading, speed = world.pos_m, world.heading_rad, world.speed_m_s
     # target of each UAV: the enemy for pursuers, the nearest alive pursuer for the enemy (the geometry puts
     # pursuers that are not alive at infinity)
-    nearest = np.argmin(geom.dist_m[:, -1, :A - 1], axis=1)                                        # [B]
     target = _target_base(B, A).copy()                                                             # [B, A] flat
-    target[:, -1] += nearest
-    pos_xy = pos.transpose(2, 0, 1)                                                                # [2, B, A]
-    target_pos = pos_xy.reshape(2, -1)[:, target]                                                  # [2, B, A]
+    target[:, -1] += geom.dist_m[:, -1, :A - 1].argmin(axis=1)
     target_heading = heading.reshape(-1)[target]
     target_speed = speed.reshape(-1)[target]
-    # relative vectors [2 (x, y), B, A, 4]: goal, PA centre, target, guard post (the enemy has none: zeros)
-    pa = world.pa_center_m.T                                                                       # [2, B]
-    rel = np.empty((2, B, A, 4))
-    rel[:, :, :-1, 0] = rendezvous_points(world, cfg).transpose(2, 0, 1)
-    rel[:, :, -1, 0] = pa
-    rel[:, :, :, 1] = pa[..., None]
-    rel[:, :, :, 2] = target_pos
-    rel[:, :, :-1, 3] = guard_posts(world, cfg).transpose(2, 0, 1)
-    rel[:, :, -1, 3] = pos_xy[:, :, -1]
-    rel -= pos_xy[..., None]
-    rx, ry = rel                                                                                   # [B, A, 4]
-    ang = np.arctan2(ry, rx)                                                                       # [B, A, 4]
-    polar = np.empty((B, A, 4, 2))                          # (distance / diagonal, bearing / pi) of the four
+    # points [B, A, 5, 2 (x, y)], made relative to each UAV: goal, PA centre, target, guard post (the enemy has
+    # none: its own position, zeros), the centre of the nearest NFZ (by edge distance; absent NFZs are at inf)
+    pa = world.pa_center_m                                                                         # [B, 2]
+    rel = np.empty((B, A, 5, 2))
+    rel[:, :-1, 0] = rendezvous_points(world, cfg)
+    rel[:, -1, 0] = pa
+    rel[:, :, 1] = pa[:, None]
+    rel[:, :, 2] = pos.reshape(-1, 2)[target]
+    rel[:, :-1, 3] = guard_posts(world, cfg)
+    rel[:, -1, 3] = pos[:, -1]
+    if n_obj > A:
+        nfz = geom.dist_m[:, :, A:].argmin(axis=2)                                                 # [B, A]
+        nfz_edge = geom.dist_m.reshape(-1)[nfz + _object_starts(B, A, n_obj)]
+        rel[:, :, 4] = world.nfz_center_m.reshape(-1, 2)[nfz + _world_starts(B, A, n_obj - A)]
+    else:
+        nfz_edge = np.full((B, A), np.inf)
+        rel[:, :, 4] = pos
+    rel -= pos[:, :, None]
+    ang = np.arctan2(rel[..., 1], rel[..., 0])                                                     # [B, A, 5]
+    polar = np.empty((B, A, 5, 2))       # (distance / diagonal, bearing / pi) of the five (NFZ: rescaled below)
+    rel *= rel
     dist = polar[..., 0]
-    np.multiply(rx, rx, out=dist)
-    dist += ry * ry
+    np.add(rel[..., 0], rel[..., 1], out=dist)
     np.sqrt(dist, out=dist)
     dist *= 1.0 / cfg.diagonal_m
-    # bearings beta = alpha - phi of the four, and the target's course (its heading minus the bearing to it)
-    turn = np.empty((B, A, 5))
-    np.subtract(heading[..., None], ang, out=turn[..., :4])
-    np.subtract(target_heading, ang[..., 2], out=turn[..., 4])
+    # bearings beta = alpha - phi of the five, and the target's course (its heading minus the bearing to it)
+    turn = np.empty((B, A, 6))
+    np.subtract(heading[..., None], ang, out=turn[..., :5])
+    np.subtract(target_heading, ang[..., 2], out=turn[..., 5])
     turn = wrap_pi_fast(turn)
+    nfz_bearing = turn[..., 4] / np.pi
     turn *= 1.0 / np.pi
-    polar[..., 1] = turn[..., :4]
-    polar[:, -1, 3] = 0.0
+    polar[..., 1] = turn[..., :5]
+    polar[:, -1, 3, 1] = 0.0
 
     obs = np.empty((B, A, OBS_DIM), dtype=np.float32)
     np.divide(pos, (cfg.width_m, cfg.height_m), out=obs[..., 0:2])
@@ -126,34 +131,30 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     np.divide(tracks.bearing_rad, np.pi, out=obs[..., 7:PAPER_OBS_DIM:2])
     extra = obs[..., PAPER_OBS_DIM:]
     extra[..., 0:4] = polar[:, :, 1:3].reshape(B, A, 4)    # PA (dist, bearing), target (dist, bearing)
-    extra[..., 4] = turn[..., 4]
+    extra[..., 4] = turn[..., 5]
     np.divide(target_speed, v_max, out=extra[..., 5])
     extra[..., 6:8] = polar[:, :, 3]
-    _nearest_nfz(world, geom, cfg, extra[..., 8:10])
-    obs *= world.alive.astype(np.float32)[..., None]   # (a float32 factor: no bool-to-float cast in the loop)
+    # nearest NFZ: edge distance / radar range clipped to 1 (an absent NFZ's inf clips to 1), bearing; (1, 0)
+    # without one
+    np.divide(np.minimum(np.maximum(nfz_edge, 0.0), cfg.radar_range_m), cfg.radar_range_m, out=extra[..., 8])
+    extra[..., 9] = np.where(nfz_edge < np.inf, nfz_bearing, 0.0)
+    if not np.logical_and.reduce(world.alive, axis=None):  # (x * 1 is x: nothing to do when all are alive)
+        obs *= world.alive.astype(np.float32)[..., None]   # (a float32 factor: no bool-to-float cast in the loop)
     return obs
 
 
-def _nearest_nfz(world: World, geom: Geometry, cfg: ScenarioConfig, out: np.ndarray) -> None:
-    """Write (edge distance / radar range clipped to 1, bearing of its centre / pi) of each UAV's nearest NFZ
-    into `out` [B, A, 2]; (1, 0) without NFZs."""
-    B, A, n_obj = geom.dist_m.shape
-    if n_obj == A:
-        out[..., 0], out[..., 1] = 1.0, 0.0
-        return
-    flat = geom.dist_m[:, :, A:].argmin(axis=2)                                                  # [B, A]
-    flat += _nfz_starts(B, A, n_obj)                                           # flat index into [B, A, A+K]
-    d = geom.dist_m.reshape(-1)[flat]
-    dx, dy = geom.offset_m.reshape(2, -1)[:, flat]
-    # an absent NFZ is at distance inf, which clips to the range: 1 (the argmin finds one only when all are absent)
-    np.divide(np.minimum(np.maximum(d, 0.0), cfg.radar_range_m), cfg.radar_range_m, out=out[..., 0])
-    out[..., 1] = np.where(d < np.inf, wrap_pi(world.heading_rad - np.arctan2(dy, dx)) / np.pi, 0.0)
+@functools.lru_cache(maxsize=64)
+def _object_starts(B: int, A: int, n_obj: int) -> np.ndarray:
+    """[B, A] int64 flat index into the geometry's [B, A, n_obj] of each UAV's first NFZ (object A); read-only."""
+    starts = (np.arange(B * A, dtype=np.int64) * n_obj + A).reshape(B, A)
+    starts.flags.writeable = False
+    return starts
 
 
 @functools.lru_cache(maxsize=64)
-def _nfz_starts(B: int, A: int, n_obj: int) -> np.ndarray:
-    """[B, A] int64 flat index into [B, A, n_obj] of each row's first NFZ (object A); read-only."""
-    starts = (np.arange(B * A, dtype=np.int64) * n_obj + A).reshape(B, A)
+def _world_starts(B: int, A: int, K: int) -> np.ndarray:
+    """[B, A] int64 flat index into [B, K] of each UAV's world's first NFZ; read-only."""
+    starts = np.repeat(np.arange(B, dtype=np.int64) * K, A).reshape(B, A)
     starts.flags.writeable = False
     return starts
 
