@@ -37,12 +37,11 @@ def slot_angles(world: World) -> np.ndarray:
 def rendezvous_points(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, U, 2] ENU position of each pursuer's slot (m)."""
     angle = slot_angles(world)
-    points = np.empty(angle.shape + (2,))
-    for axis, trig in enumerate((np.cos, np.sin)):  # enemy + R (cos, sin): one axis at a time (no pair loops)
-        coord = points[..., axis]
-        trig(angle, out=coord)
-        coord *= cfg.encircle_radius_m
-        coord += world.pos_m[:, -1:, axis]
+    points = np.empty(angle.shape + (2,))                                             # enemy + R (cos, sin)
+    np.cos(angle, out=points[..., 0])
+    np.sin(angle, out=points[..., 1])
+    points *= cfg.encircle_radius_m
+    points += world.pos_m[:, -1:]
     return points
 
 

@@ -35,8 +35,8 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
     pa = world.pa_center_m
     pa_r = world.pa_radius_m[:, None]
-    rel_x = world.pos_m[..., 0] - pa[:, 0:1]                                         # [B, A] from the PA
-    rel_y = world.pos_m[..., 1] - pa[:, 1:2]
+    rel = world.pos_m - pa[:, None]                                                  # [B, A, 2] from the PA
+    rel_x, rel_y = rel[..., 0], rel[..., 1]
     polar = np.arctan2(rel_y, rel_x)                                                 # [B, A] bearings
     D = np.hypot(rel_x[:, -1:], rel_y[:, -1:])                                       # [B, 1]
     phi_e = polar[:, -1:]                                                            # [B, 1]
@@ -57,12 +57,11 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     cost = np.add.reduce(np.where(alive[None], error, 0.0), 2)                       # [S, B]
     cost += penalty.take(n[:, 0], axis=1)                                            # only n rotations
     my_ang = ang[cost.argmin(axis=0), _arange(B)] + phi_e                        # [B, U]
-    out = np.empty((B, U, 2))
-    for axis, trig in enumerate((np.cos, np.sin)):  # pa + ring (cos, sin): one axis at a time (no pair loops)
-        coord = out[..., axis]
-        trig(my_ang, out=coord)
-        coord *= ring
-        coord += pa[:, axis:axis + 1]
+    out = np.empty((B, U, 2))                                                        # pa + ring (cos, sin)
+    np.cos(my_ang, out=out[..., 0])
+    np.sin(my_ang, out=out[..., 1])
+    out *= ring[..., None]
+    out += pa[:, None]
     return out
 
 

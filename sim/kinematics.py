@@ -20,7 +20,7 @@ def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
     step_m = speed * dt_s
     shape = step_m.shape + (2,)
     pos = np.empty(shape if shape == pos_m.shape else np.broadcast_shapes(pos_m.shape, shape))
-    np.multiply(step_m, np.cos(heading), out=pos[..., 0])
-    np.multiply(step_m, np.sin(heading), out=pos[..., 1])
+    pos[..., 0] = step_m * np.cos(heading)
+    pos[..., 1] = step_m * np.sin(heading)
     pos += pos_m
     return pos, speed, heading

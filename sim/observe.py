@@ -87,29 +87,32 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     target[:, -1] += geom.dist_m[:, -1, :A - 1].argmin(axis=1)
     target_heading = heading.reshape(-1)[target]
     target_speed = speed.reshape(-1)[target]
-    # points [B, A, 5, 2 (x, y)], made relative to each UAV: goal, PA centre, target, guard post (the enemy has
-    # none: its own position, zeros), the centre of the nearest NFZ (by edge distance; absent NFZs are at inf)
-    pa = world.pa_center_m                                                                         # [B, 2]
-    rel = np.empty((B, A, 5, 2))
-    rel[:, :-1, 0] = rendezvous_points(world, cfg)
-    rel[:, -1, 0] = pa
-    rel[:, :, 1] = pa[:, None]
-    rel[:, :, 2] = pos.reshape(-1, 2)[target]
-    rel[:, :-1, 3] = guard_posts(world, cfg)
-    rel[:, -1, 3] = pos[:, -1]
+    # points [2 (x, y), B, A, 5], made relative to each UAV: goal, PA centre, target, guard post (the enemy has
+    # none: its own position, zeros), the centre of the nearest NFZ (by edge distance; absent NFZs are at inf).
+    # (x/y axis first: numpy's inner loop then runs over UAVs, not over a pair)
+    pos_xy = pos.transpose(2, 0, 1)                                                                # [2, B, A]
+    pa = world.pa_center_m.T                                                                       # [2, B]
+    rel = np.empty((2, B, A, 5))
+    rel[:, :, :-1, 0] = rendezvous_points(world, cfg).transpose(2, 0, 1)
+    rel[:, :, -1, 0] = pa
+    rel[:, :, :, 1] = pa[..., None]
+    rel[:, :, :, 2] = pos_xy.reshape(2, -1)[:, target]
+    rel[:, :, :-1, 3] = guard_posts(world, cfg).transpose(2, 0, 1)
+    rel[:, :, -1, 3] = pos_xy[:, :, -1]
     if n_obj > A:
         nfz = geom.dist_m[:, :, A:].argmin(axis=2)                                                 # [B, A]
         nfz_edge = geom.dist_m.reshape(-1)[nfz + _object_starts(B, A, n_obj)]
-        rel[:, :, 4] = world.nfz_center_m.reshape(-1, 2)[nfz + _world_starts(B, A, n_obj - A)]
+        rel[:, :, :, 4] = world.nfz_center_m.reshape(-1, 2)[nfz + _world_starts(B, A, n_obj - A)].transpose(2, 0, 1)
     else:
         nfz_edge = np.full((B, A), np.inf)
-        rel[:, :, 4] = pos
-    rel -= pos[:, :, None]
-    ang = np.arctan2(rel[..., 1], rel[..., 0])                                                     # [B, A, 5]
+        rel[:, :, :, 4] = pos_xy
+    rel -= pos_xy[..., None]
+    rx, ry = rel                                                                                   # [B, A, 5]
+    ang = np.arctan2(ry, rx)
     polar = np.empty((B, A, 5, 2))       # (distance / diagonal, bearing / pi) of the five (NFZ: rescaled below)
-    rel *= rel
     dist = polar[..., 0]
-    np.add(rel[..., 0], rel[..., 1], out=dist)
+    rel *= rel
+    np.add(rx, ry, out=dist)
     np.sqrt(dist, out=dist)
     dist *= 1.0 / cfg.diagonal_m
     # bearings beta = alpha - phi of the five, and the target's course (its heading minus the bearing to it)

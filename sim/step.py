@@ -53,9 +53,8 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     check_actions(world, actions)
     active = world.outcome == 0
     moving = world.alive & active[:, None]
-    low, high = _action_limits(cfg)
-    clipped = np.minimum(np.maximum(actions, low), high)           # both action parts in one pass
-    accel, rate = clipped[..., 0], clipped[..., 1]
+    accel = np.minimum(np.maximum(actions[..., 0], -cfg.accel_max_m_s2), cfg.accel_max_m_s2)
+    rate = np.minimum(np.maximum(actions[..., 1], -cfg.heading_rate_max_rad_s), cfg.heading_rate_max_rad_s)
     v_min, v_max = speed_limits(cfg, world.n_agents)
     pos, speed, heading = integrate(world.pos_m, world.speed_m_s, world.heading_rad, accel, rate, cfg.dt_s,
                                     v_min, v_max)
@@ -77,14 +76,3 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     if np.logical_or.reduce(changed, axis=None):
         after = assign_slots(after, changed)
     return after, StepResult(reward, events.lost, events.outcome, events, geom_after)
-
-
-def _action_limits(cfg: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
-    """([2] lower, [2] upper) bounds of (acceleration, heading rate), cached on the config, read-only."""
-    cache = cfg.__dict__.setdefault("_action_limits_cache", {})  # a frozen config never changes: safe to cache
-    if not cache:
-        high = np.array([cfg.accel_max_m_s2, cfg.heading_rate_max_rad_s])
-        low = -high
-        low.flags.writeable = high.flags.writeable = False
-        cache["limits"] = low, high
-    return cache["limits"]
