@@ -46,10 +46,11 @@ def detect(world: World, geom: Geometry, cfg: ScenarioConfig, active: np.ndarray
     alive = world.alive & active[:, None]
     pos = world.pos_m
     out = alive & _any((pos < 0.0) | (pos > (cfg.width_m, cfg.height_m)), 2)
-    nfz = alive & _any(geom.nfz_edge_dist_m <= cfg.danger_dist_m, 2)
+    close = geom.dist_m <= cfg.danger_dist_m           # [B, A, A+K]: NFZ edges and UAV pairs in one comparison
+    nfz = alive & _any(close[:, :, geom.n_agents:], 2)
     U = world.n_pursuer_slots
     uav = np.zeros(alive.shape, dtype=bool)
-    uav[:, :U] = alive[:, :U] & _any(geom.agent_dist_m[:, :U, :U] <= cfg.danger_dist_m, 2)
+    uav[:, :U] = alive[:, :U] & _any(close[:, :U, :U], 2)
     lost = out | nfz | uav
 
     still = alive & ~lost

@@ -51,7 +51,7 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     rank = np.where(alive, bearing, np.inf).argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
     posts, penalty = _post_tables(cfg, U)
     cand = rank + n * (U * U)
-    ang = posts.reshape(-1)[cand[None] + _arange(U)[:, None, None] * U]              # [S, B, U] post angle
+    ang = posts.reshape(-1)[cand[None] + _rotation_starts(U)]                        # [S, B, U] post angle
     error = wrap_pi_fast(bearing[None] - ang)
     error *= error
     cost = np.add.reduce(np.where(alive[None], error, 0.0), 2)                       # [S, B]
@@ -87,6 +87,14 @@ def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
         posts.flags.writeable = penalty.flags.writeable = False
         cache[U] = posts, penalty
     return cache[U]
+
+
+@functools.lru_cache(maxsize=64)
+def _rotation_starts(U: int) -> np.ndarray:
+    """[U, 1, 1] int64 s * U: the offset of rotation s in a team size's [S, U] block of the post table (read-only)."""
+    starts = (np.arange(U) * U)[:, None, None]
+    starts.flags.writeable = False
+    return starts
 
 
 @functools.lru_cache(maxsize=64)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -76,9 +77,15 @@ class World:
         return self.outcome != Outcome.RUNNING
 
     def replace(self, **changes: np.ndarray) -> "World":
-        fields = {name: getattr(self, name) for name in _FIELDS}
-        fields.update(changes)
-        return World(**fields)
+        unknown = changes.keys() - _FIELD_SET
+        if unknown:
+            raise TypeError(f"World has no field(s) {sorted(unknown)}")
+        new = object.__new__(World)  # the fields set directly (a frozen dataclass's __init__ is a Python loop)
+        for name, value in zip(_FIELDS, _field_values(self)):
+            object.__setattr__(new, name, value)
+        for name, value in changes.items():
+            object.__setattr__(new, name, value)
+        return new
 
     def index(self, rows: np.ndarray | slice | int) -> "World":
         """The worlds at `rows` (kept batched: an int gives B = 1)."""
@@ -105,6 +112,8 @@ class World:
 
 
 _FIELDS = tuple(f.name for f in dataclasses.fields(World))
+_FIELD_SET = frozenset(_FIELDS)
+_field_values = operator.attrgetter(*_FIELDS)
 
 
 def speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
