@@ -1,16 +1,19 @@
 """The batched environment for training and evaluation: B worlds, arrays in and out, auto-reset.
 
     env = BatchedPursuitEnv(cfg, batch_size=1024, seed=0)
-    obs = env.reset()                                   # [B, A, 16] float32
+    obs = env.reset()                                   # [B, A, OBS_DIM] float32
     obs, rewards, terminated, truncated, info = env.step(actions)   # actions [B, A, 2], physical units
 
 - `terminated[b, a]`: agent a's episode ended this step (it was lost, or the episode ended by capture, breach or
   the enemy's loss). `truncated[b]`: the time limit ended world b.
 - `info["acting"]` [B, A]: agents that were alive and acted this step (only their transitions are real).
-- Worlds that finished are reset at once: `info["done"]` [B] marks them, `info["final_obs"]` [B, A, 16] holds the
+- Worlds that finished are reset at once: `info["done"]` [B] marks them, `info["final_obs"]` [B, A, OBS_DIM] holds the
   observation of the finished world (for bootstrapping), `info["final_outcome"]` [B] its Outcome,
   `info["episode_return"]` [B, A] and `info["episode_steps"]` [B] its totals; the returned `obs` rows are the new
   worlds'.
+
+Observations are `sim.observe.observe`'s: `OBS_DIM` values per UAV (version `OBS_VERSION`, 3: the paper's 16, then
+10 project-choice extras, documented in `sim.observe`'s docstring); agents not alive observe zeros.
 """
 
 from __future__ import annotations
