@@ -1,4 +1,5 @@
-"""Observations (sec. 4.1, eq. 13-22): the paper's 16 values per UAV, then 10 project-choice extras (`OBS_DIM`), defined once.
+"""Observations (sec. 4.1, eq. 13-22): the paper's 16 values per UAV, then 10 project-choice extras (`OBS_DIM` in
+all), defined once.
 
 Pursuer i: [x, y, v, alpha, d_i, beta_i, d_1, beta_1, ..., d_5, beta_5]; (d_i, beta_i) to its rendezvous slot on the
 encirclement circle (`sim.encircle`). Enemy: the same with (d_PA, beta_PA) to the PA centre. The 5 pairs are the
