@@ -30,6 +30,8 @@ class TD3Config:
     exploration_noise: float = 0.1  # not in the paper: reference TD3 default (tanh units)
     actor_warmup_updates: int = 0   # not in the paper: critic-only updates before the actor moves (protects a
                                     # warm-started actor, `init_actor`, from a critic that knows nothing yet)
+    bc_weight: float = 0.0          # not in the paper: TD3+BC (Fujimoto & Gu, 2021) alpha; > 0 makes the actor loss
+                                    # -alpha Q / mean|Q| + mean (mu(s) - a)^2 over the batch's stored actions
 
 
 class TD3Agent:
@@ -76,9 +78,16 @@ def critic_loss(critic: TwinCritic, obs: torch.Tensor, action: torch.Tensor, tar
     return F.mse_loss(q1, target) + F.mse_loss(q2, target)
 
 
-def actor_loss(actor: Actor, critic: TwinCritic, obs: torch.Tensor) -> torch.Tensor:
-    """-mean Q_1(s, mu(s)) (the paper's Loss = -mean(v(s, a)))."""
-    return -critic.q1_value(obs, actor(obs)).mean()
+def actor_loss(actor: Actor, critic: TwinCritic, obs: torch.Tensor, action: torch.Tensor | None = None,
+               bc_weight: float = 0.0) -> torch.Tensor:
+    """-mean Q_1(s, mu(s)) (the paper's Loss = -mean(v(s, a))); with `bc_weight` alpha > 0 the TD3+BC form
+    -alpha mean Q_1 / mean|Q_1| + mean (mu(s) - a)^2, which keeps the actor near the stored actions."""
+    mu = actor(obs)
+    q = critic.q1_value(obs, mu)
+    if bc_weight <= 0 or action is None:
+        return -q.mean()
+    lam = bc_weight / q.detach().abs().mean().clamp_min(1e-6)
+    return -lam * q.mean() + ((mu - action) ** 2).sum(-1).mean()
 
 
 def soft_update_(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
@@ -102,7 +111,7 @@ def td3_update(agent: TD3Agent, batch: dict[str, torch.Tensor]) -> dict[str, flo
     if agent.n_updates % cfg.policy_delay == 0:
         if agent.n_updates > cfg.actor_warmup_updates:
             agent.critic.requires_grad_(False)
-            loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"])
+            loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"], batch["action"], cfg.bc_weight)
             agent.actor_opt.zero_grad(set_to_none=True)
             loss_pi.backward()
             agent.actor_opt.step()

@@ -1,6 +1,7 @@
 """TD3 target and losses on a tiny batch checked by hand."""
 
 import numpy as np
+import pytest
 import torch
 from torch import nn
 
@@ -84,3 +85,14 @@ def test_actor_warmup_trains_only_the_critic_first():
     td3_update(agent, batch)
     assert "losses/actor" in td3_update(agent, batch)      # update 6: past the warm-up, on the delay
     assert not all(torch.equal(a, b) for a, b in zip(actor0, agent.actor.parameters()))
+
+
+def test_bc_weight_pulls_the_actor_toward_the_stored_actions():
+    actor = ConstActor(0.5)
+    obs = torch.zeros(4, 3)
+    stored = torch.full((4, 1), -0.5)
+    plain = actor_loss(actor, LinearTwin(), obs)
+    assert plain.item() == pytest.approx(-0.5)                        # -mean(sum(obs) + a)
+    # alpha 2.5: lambda = 2.5 / mean|Q| = 2.5 / 0.5; loss = -5 * 0.5 + (0.5 - -0.5)^2
+    assert actor_loss(actor, LinearTwin(), obs, stored, 2.5).item() == pytest.approx(-2.5 + 1.0)
+    assert actor_loss(actor, LinearTwin(), obs, stored, 0.0).item() == pytest.approx(-0.5)
