@@ -1,0 +1,24 @@
+"""The committed checkpoints under policies/pretrained/ load against today's observation spec and fly."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from policies import checkpoint as ckpt
+from policies import scripted
+from sim.config import ScenarioConfig
+from sim.evaluate import evaluate
+from sim.observe import OBS_DIM
+
+PRETRAINED = Path(__file__).resolve().parents[2] / "policies" / "pretrained"
+
+
+@pytest.mark.parametrize("name", ["gm_td3_pursuer.pt", "imitation_pursuer.pt"])
+def test_committed_pursuer_loads_and_flies(name):
+    cfg = ScenarioConfig(time_limit_s=20.0)
+    policy = ckpt.load_actor_policy(PRETRAINED / name, cfg)   # refuses another observation spec
+    assert policy.actor.obs_dim == OBS_DIM
+    report = evaluate(cfg, policy, scripted.evader, 8, 1000)
+    assert report.episodes == 8
+    assert np.isfinite(report.mean_pursuers_lost)
