@@ -59,12 +59,13 @@ def _runlog(path: Path, n: int, kind: str) -> tuple[float, float, int, dict]:
     from logs.metadata import run_metadata
     from logs.runlog import RunLog
     from sim.config import ScenarioConfig
+    from sim.observe import OBS_DIM
 
     cfg = ScenarioConfig()
     log = RunLog.open(path, run_metadata("bench", cfg), cfg=cfg, queue_max=max(2 * n, 1000))
     world = _world(cfg)
     A = world.n_agents
-    obs, actions, rewards = np.zeros((1, A, 16), np.float32), np.zeros((1, A, 2)), np.zeros((1, A))
+    obs, actions, rewards = np.zeros((1, A, OBS_DIM), np.float32), np.zeros((1, A, 2)), np.zeros((1, A))
     t0 = time.perf_counter()
     if kind == "mavlink":
         for k in range(n):

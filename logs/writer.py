@@ -188,45 +188,36 @@ class McapRunWriter:
         self._queue.append(("metadata", name, {k: str(v) for k, v in data.items()}))
 
     # -- messages (dropped when the queue is full) ---------------------------------------------------
-    def _drop(self, channel_id: int) -> bool:
-        self.dropped += 1
-        self.dropped_by_topic[self._topics[channel_id - 1]] += 1
+    def _drop(self, channel_id: int, count: int = 1) -> bool:
+        self.dropped += count
+        self.dropped_by_topic[self._topics[channel_id - 1]] += count
         return False
 
-    def _admit(self, channel_id: int) -> bool:
+    def _admit(self, channel_id: int, count: int = 1) -> bool:
+        """Room for one queue entry holding `count` messages? Counts them as enqueued, or all as dropped."""
         n = len(self._queue)
         if n >= self._queue_max or self._error is not None or self._closed:
-            return self._drop(channel_id)
+            return self._drop(channel_id, count)
         if n > self.queue_high_water:
             self.queue_high_water = n
-        self.enqueued += 1
+        self.enqueued += count
         return True
 
     def write(self, channel_id: int, log_time_ns: int, data: bytes, publish_time_ns: int | None = None,
               sequence: int = 0) -> bool:
-        """Enqueue one message of ready bytes; False if it was dropped. (The hot path: _admit inlined.)"""
-        queue = self._queue
-        n = len(queue)
-        if n >= self._queue_max or self._error is not None or self._closed:
-            return self._drop(channel_id)
-        if n > self.queue_high_water:
-            self.queue_high_water = n
-        self.enqueued += 1
-        queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
-                      sequence, data, None))
+        """Enqueue one message of ready bytes; False if it was dropped."""
+        if not self._admit(channel_id):
+            return False
+        self._queue.append((channel_id, log_time_ns, log_time_ns if publish_time_ns is None else publish_time_ns,
+                            sequence, data, None))
         return True
 
     def write_frame(self, channel_id: int, log_time_ns: int, frame: bytes) -> bool:
         """Enqueue one raw MAVLink frame (publish time = log time; the writer takes the sequence number from the
-        frame's header). The hot path of a bridge run: one short tuple, nothing derived here."""
-        queue = self._queue
-        n = len(queue)
-        if n >= self._queue_max or self._error is not None or self._closed:
-            return self._drop(channel_id)
-        if n > self.queue_high_water:
-            self.queue_high_water = n
-        self.enqueued += 1
-        queue.append((channel_id, log_time_ns, frame))
+        frame's header): one short tuple, nothing derived here."""
+        if not self._admit(channel_id):
+            return False
+        self._queue.append((channel_id, log_time_ns, frame))
         return True
 
     def write_frames(self, channel_id: int, log_time_ns: int, frames: list) -> bool:
@@ -235,16 +226,9 @@ class McapRunWriter:
         not change later. Dropped whole when the queue is full (each frame counted)."""
         if not frames:
             return True
-        queue = self._queue
-        n = len(queue)
-        if n >= self._queue_max or self._error is not None or self._closed:
-            self.dropped += len(frames) - 1
-            self.dropped_by_topic[self._topics[channel_id - 1]] += len(frames) - 1
-            return self._drop(channel_id)
-        if n > self.queue_high_water:
-            self.queue_high_water = n
-        self.enqueued += len(frames)
-        queue.append((channel_id, log_time_ns, frames))
+        if not self._admit(channel_id, len(frames)):
+            return False
+        self._queue.append((channel_id, log_time_ns, frames))
         return True
 
     def write_encoded(self, channel_id: int, log_time_ns: int, codec: str, payload: object,
