@@ -74,15 +74,19 @@ def reference(tmp_path_factory):
     return train(tiny(**CONFIG), out, log=lambda s: None), out
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_same_seed_same_run_with_any_number_of_workers(cluster, reference, tmp_path, workers):
-    pool = RayPool.start(workers=workers, log=lambda s: None)
+def _train_on(pool: RayPool, reference, out) -> list[dict]:
+    """Train the tiny run on `pool` into `out`, check it equals the in-process run, return its metrics."""
     try:
-        run = train(tiny(**CONFIG), tmp_path, log=lambda s: None, pool=pool)
+        run = train(tiny(**CONFIG), out, log=lambda s: None, pool=pool)
     finally:
         pool.close()
-    _same_run(reference[0], run, reference[1], tmp_path)
-    lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    _same_run(reference[0], run, reference[1], out)
+    return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_same_seed_same_run_with_any_number_of_workers(cluster, reference, tmp_path, workers):
+    lines = _train_on(RayPool.start(workers=workers, log=lambda s: None), reference, tmp_path)
     assert {m["workers/n"] for m in lines} == {workers} and all(m["workers/replaced"] == 0 for m in lines)
 
 
@@ -95,12 +99,7 @@ def test_a_worker_killed_mid_generation_is_replaced_and_its_work_redone(cluster,
         os.kill(p.pids[0], signal.SIGKILL)
 
     pool.after_submit = kill_one
-    try:
-        run = train(tiny(**CONFIG), tmp_path, log=lambda s: None, pool=pool)
-    finally:
-        pool.close()
-    _same_run(reference[0], run, reference[1], tmp_path)
-    lines = [json.loads(x) for x in (tmp_path / "metrics.jsonl").read_text().splitlines()]
+    lines = _train_on(pool, reference, tmp_path)
     assert [m["workers/replaced"] for m in lines] == [1, 0]
     assert len(messages) == 1 and "worker 0" in messages[0] and "generation 1" in messages[0]
     assert "replaced" in messages[0]
