@@ -184,7 +184,6 @@ class Trainer:
         out.update({k: float(np.mean([r[k] for r in rolls])) for k in ("success_all", "defended")})
         out["by_ratio"] = {float(r): float(roll["success_all"]) for r, roll in zip(self.cfg.speed_ratios, rolls)}
         out["steps"] = int(max(r["steps"] for r in rolls))
-        out["worlds"] = int(sum(r["worlds"] for r in rolls))
         return out
 
     def _rollout(self, ratio_index: int | None) -> dict:
@@ -204,8 +203,7 @@ class Trainer:
             obs_group = group[part["world"]]
             for k in range(self.pop.shape[0]):
                 self.memory.add(k, part["obs"][obs_group == k])
-        B = plan.n_worlds
-        self.episodes_done += B
+        self.episodes_done += plan.n_worlds
         fit = np.array([ret[group == g].mean() for g in range(n_groups)])
         if self.cfg.demo_worlds:
             self.last_demo = {"fitness": float(ret[demo_rows].mean()),
@@ -214,8 +212,7 @@ class Trainer:
         learner = ~demo_rows
         return {"fitness": fit, "success_all": float(captured[learner].mean()),
                 "captured": np.array([captured[group == g].mean() for g in range(n_groups)]),
-                "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": int(part["steps"]),
-                "worlds": B}
+                "defended": float((outcome[learner] != Outcome.BREACHED).mean()), "steps": int(part["steps"])}
 
     @staticmethod
     def _store(part: dict, prefix: str, buffer: ReplayBuffer) -> None:
@@ -270,6 +267,7 @@ class Trainer:
 
     def run_generation(self) -> dict:
         t0 = time.perf_counter()
+        env_steps_before = self.env_steps
         roll = self.rollout()
         t1 = time.perf_counter()
         metrics = self.train_td3()
@@ -314,7 +312,7 @@ class Trainer:
         if self.pool is not None:
             record.update({"workers/n": self.pool.n_workers, "workers/replaced": self.pool.last_replaced})
         record.update({"time/rollout_s": t1 - t0, "time/learn_s": t2 - t1,
-                       "charts/env_steps_per_s": roll["worlds"] and (roll["steps"] * roll["worlds"]) / max(t1 - t0, 1e-9),
+                       "charts/env_steps_per_s": (self.env_steps - env_steps_before) / max(t1 - t0, 1e-9),
                        "charts/grad_steps_per_s": (self.cfg.grad_steps_per_generation * (2 if self.enemy else 1))
                        / max(t2 - t1, 1e-9) if metrics else 0.0})
         return record
