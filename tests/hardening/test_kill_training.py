@@ -14,30 +14,11 @@ from pathlib import Path
 import torch
 
 from policies import checkpoint as ckpt
+from tests.policies.test_train import TINY_TOML
 
-CONFIG = """
-[train]
-episodes = 60
-worlds_per_individual = 1
-td3_worlds = 1
-grad_steps_per_generation = 4
-warmup_transitions = 16
-replay_capacity = 2000
-validation_episodes = 2
-checkpoint_every = 1
-[evo]
-population_size = 2
-memory_capacity = 32
-sensitivity_samples = 8
-mmd_steps = 2
-mmd_batch_size = 8
-[td3]
-batch_size = 8
-[scenario]
-time_limit_s = 10.0
-n_pursuers_min = 2
-n_pursuers_max = 3
-"""
+# the tiny training config of the policies tests, run longer and checkpointed every generation
+CONFIG = TINY_TOML.replace("episodes = 6\n", "episodes = 60\ncheckpoint_every = 1\n", 1)
+assert CONFIG != TINY_TOML
 
 
 def _train(cfg: Path, out: Path, *extra: str) -> list[str]:
