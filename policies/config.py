@@ -19,6 +19,7 @@ from policies.imitation import ImitationConfig
 from policies.td3 import TD3Config
 
 ALGOS = ("td3", "ga-td3", "gm-td3")
+VALIDATION_RULES = ("mean", "vs_scripted")
 
 
 def _h(default: Any, doc: str) -> Any:
@@ -46,7 +47,19 @@ class TrainConfig:
     sync_period: int = _h(1, "generations between TD3-actor injections into the population (if better than the worst)")
     checkpoint_every: int = _h(5, "generations between resumable checkpoints")
     evader: str = _h("td3", "td3 (co-trained, as in the paper) | scripted | PATH of a frozen enemy actor checkpoint")
-    validation_episodes: int = _h(200, "episodes (validation seed) that choose the shipped actor among the elite and the TD3 actor")
+    common_worlds: bool = _h(True, "not in the paper: every individual of the population flies the same worlds in a "
+                                   "generation (common random numbers), so fitness differences come from the actors, "
+                                   "not from the draw of worlds; the TD3 actor and the demonstrations keep their own")
+    elite_mean_fitness: bool = _h(True, "not in the paper: an elite carried over unchanged is ranked by the mean fitness "
+                                        "of all the generations it has flown, not the latest alone (a lucky draw does "
+                                        "not keep a worse actor on top)")
+    validation_episodes: int = _h(200, "episodes (validation seed) per speed ratio that choose the shipped actor among the "
+                                       "TD3 actor and the population's best `validation_candidates`; with `speed_ratios` "
+                                       "every ratio is validated and the mean capture rate decides")
+    validation_candidates: int = _h(1, "population ranks (fittest first) validated besides the TD3 actor")
+    validation_rule: str = _h("mean", "how the validation picks the shipped actor: 'mean' (highest mean capture rate "
+                                      "over the ratios) or 'vs_scripted' (not in the paper: the largest worst-ratio "
+                                      "margin of capture rate over the scripted pursuit on the same episodes)")
     validation_seed: int = _h(10_000, "seed of the validation episodes (held out from training and from test seeds)")
     torch_threads: int = _h(1, "torch intra-op threads (1 measured fastest on 2 shared cores)")
     init_actor: str = _h("", "not in the paper: where the TD3 actor and every individual start: '' (random), "
@@ -60,9 +73,12 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
             raise ConfigError(f"algo = {self.algo!r}: expected one of {', '.join(ALGOS)}")
-        for name in ("episodes", "worlds_per_individual", "td3_worlds", "sync_period", "checkpoint_every"):
+        for name in ("episodes", "worlds_per_individual", "td3_worlds", "sync_period", "checkpoint_every",
+                     "validation_candidates"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"{name} = {getattr(self, name)}: must be at least 1")
+        if self.validation_rule not in VALIDATION_RULES:
+            raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
         if self.algo != "td3" and self.evo.population_size < 2:
             raise ConfigError(f"evo.population_size = {self.evo.population_size}: {self.algo} needs at least 2")
         self.scenario_config()  # validates the overrides

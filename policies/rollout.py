@@ -48,6 +48,8 @@ class RolloutPlan:
     exploration_noise: float      # std of the Gaussian noise on tanh actions
     evader: torch.Tensor | None   # [P] flat enemy actor (co-trained or a frozen checkpoint); None: scripted
     evader_noisy: bool            # the co-trained enemy explores too
+    seed_group: np.ndarray | None = None  # [B] the group whose seeds a world takes (None: its own group); the
+                                          # trainer's `common_worlds` gives the whole population the same worlds
 
     @property
     def n_worlds(self) -> int:
@@ -78,7 +80,8 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     group, G = plan.group[ids], plan.n_groups
     demo = group == G
     scale = action_scale(sc)
-    rngs = [world_seeds(plan.seed, plan.generation, int(plan.group[i]), int(plan.episode[i])) for i in ids]
+    seed_group = plan.group if plan.seed_group is None else plan.seed_group
+    rngs = [world_seeds(plan.seed, plan.generation, int(seed_group[i]), int(plan.episode[i])) for i in ids]
     world = World.concat([sample_worlds(sc, r, 1) for r, _ in rngs])
     noisy = group == plan.noisy_group
     needs_noise = noisy | plan.evader_noisy

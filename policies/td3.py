@@ -32,6 +32,8 @@ class TD3Config:
                                     # warm-started actor, `init_actor`, from a critic that knows nothing yet)
     bc_weight: float = 0.0          # not in the paper: TD3+BC (Fujimoto & Gu, 2021) alpha; > 0 makes the actor loss
                                     # -alpha Q / mean|Q| + mean (mu(s) - a)^2 over the batch's stored actions
+    reward_scale: float = 1.0       # not in the paper: the critics learn Q of reward * reward_scale (terminal rewards
+                                    # of +-200 made Q targets of hundreds that the critic fitted poorly)
 
 
 class TD3Agent:
@@ -100,7 +102,7 @@ def td3_update(agent: TD3Agent, batch: dict[str, torch.Tensor]) -> dict[str, flo
     """One TD3 gradient step on a sampled batch; the actor and targets move every `policy_delay` steps."""
     cfg = agent.cfg
     noise = torch.randn(batch["action"].shape, generator=agent.generator)
-    target = td3_target(batch["reward"], batch["next_obs"], batch["done"], agent.actor_target,
+    target = td3_target(batch["reward"] * cfg.reward_scale, batch["next_obs"], batch["done"], agent.actor_target,
                         agent.critic_target, cfg, noise)
     loss_q = critic_loss(agent.critic, batch["obs"], batch["action"], target)
     agent.critic_opt.zero_grad(set_to_none=True)

@@ -123,6 +123,8 @@ class Trainer:
         self.env_steps = 0      # world-steps simulated
         self.grad_steps = 0
         self.fitness = np.zeros(k)
+        # elite_mean_fitness: fitness summed over the generations each row has flown unchanged, and their count
+        self.fit_sum, self.fit_count = np.zeros(k), np.zeros(k, np.int64)
         self.scale = ckpt.action_scale(self.scenario)
         if cfg.init_actor not in ("", "imitation"):
             self.warm_start(ckpt.load_actor(cfg.init_actor, self.scenario)[0])
@@ -161,12 +163,13 @@ class Trainer:
         scenario = (self.scenario_for(self.generation) if ratio_index is None
                     else self.scenario.replace(speed_ratio=cfg.speed_ratios[ratio_index]))
         actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
+        seed_group = np.where(group < self.pop.shape[0], 0, group) if cfg.common_worlds else None
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
         return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
-                           evader_noisy=self.enemy is not None)
+                           evader_noisy=self.enemy is not None, seed_group=seed_group)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -280,17 +283,24 @@ class Trainer:
                   "charts/steps": roll["steps"]}
         if k:
             captured = roll["captured"][:k].copy()
+            fit_now = fit_pop
+            if self.cfg.elite_mean_fitness:  # rows carried over unchanged: the mean over their generations
+                fit_pop = (self.fit_sum + fit_now) / (self.fit_count + 1)
             injected = False
             if (self.generation + 1) % self.cfg.sync_period == 0 and fit_td3 > fit_pop.min():
                 worst = int(np.argmin(fit_pop))
                 self.pop[worst] = actor_to_flat(self.pursuer.actor)
-                fit_pop = fit_pop.copy()
-                fit_pop[worst] = fit_td3
+                fit_pop, fit_now = fit_pop.copy(), fit_now.copy()
+                fit_pop[worst] = fit_now[worst] = fit_td3
+                self.fit_sum[worst] = self.fit_count[worst] = 0
                 captured[worst] = roll["captured"][-1]
                 injected = True
             best = int(np.argmax(fit_pop))
-            record.update({"charts/fitness_best": float(fit_pop.max()), "charts/fitness_mean": float(fit_pop.mean()),
+            order = np.argsort(-fit_pop, kind="stable")  # what evolve sorts by
+            self.fit_sum, self.fit_count = self._carried(self.fit_sum + fit_now, self.fit_count + 1, order)
+            record.update({"charts/fitness_best": float(fit_pop.max()), "charts/fitness_mean": float(fit_now.mean()),
                            "charts/success_best": float(captured[best]),
+                           "charts/elite_generations": int(self.fit_count[0]),
                            "charts/success_pop": float(roll["captured"][:k].mean()), "charts/injected": injected})
             self.pop, grad_rows = evolve(self.pop, fit_pop, self.cfg.evo, self.layout, self.memory, self.rng.ga,
                                          self.rng.torch_ga)
@@ -317,6 +327,14 @@ class Trainer:
                        / max(t2 - t1, 1e-9) if metrics else 0.0})
         return record
 
+    def _carried(self, fit_sum: np.ndarray, fit_count: np.ndarray, order: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The fitness history after `evolve` sorted the rows by `order`: the elite rows keep theirs (they are
+        copied unchanged); every other row is a new child or gradient-trained, so it starts afresh."""
+        new_sum, new_count = np.zeros_like(fit_sum), np.zeros_like(fit_count)
+        n = min(self.cfg.evo.n_elite, len(order))
+        new_sum[:n], new_count[:n] = fit_sum[order[:n]], fit_count[order[:n]]
+        return new_sum, new_count
+
     @property
     def finished(self) -> bool:
         return self.episodes_done >= self.cfg.episodes
@@ -327,9 +345,11 @@ class Trainer:
         return flat_to_actor_(self.pop[0], actor) if self.pop.shape[0] else self.pursuer.actor
 
     def candidates(self) -> dict[str, Actor]:
+        """The TD3 actor, the elite and the next `validation_candidates - 1` ranks (`rank2`, ...)."""
         out = {"td3": self.pursuer.actor}
-        if self.pop.shape[0]:
-            out["elite"] = self.elite_actor()
+        for rank in range(min(self.cfg.validation_candidates, self.pop.shape[0])):
+            actor = flat_to_actor_(self.pop[rank], Actor(OBS_DIM, ACTION_DIM))
+            out["elite" if rank == 0 else f"rank{rank + 1}"] = actor
         return out
 
     def validation_evader(self) -> Callable:
@@ -338,15 +358,36 @@ class Trainer:
         return ckpt.ActorPolicy(self.enemy.actor, "evader")
 
     def choose_champion(self) -> tuple[str, Actor, dict]:
-        """The candidate with the best capture rate on validation episodes (seed `validation_seed`)."""
+        """The candidate with the best capture rate on validation episodes (seed `validation_seed`), at every one
+        of `speed_ratios` if given (each ratio `validation_episodes`), else at the scenario's ratio. Rule 'mean':
+        the highest mean capture rate; 'vs_scripted': the largest worst-ratio margin over the scripted pursuit
+        flown on the same episodes (its scores are returned as 'scripted')."""
         cfg = self.cfg
+        ratios = cfg.speed_ratios or (self.scenario.speed_ratio,)
+        candidates = self.candidates()
+        policies = {name: ckpt.ActorPolicy(actor) for name, actor in candidates.items()}
+        if cfg.validation_rule == "vs_scripted":
+            policies["scripted"] = scripted.pursuers
         scores = {}
-        for name, actor in self.candidates().items():
-            rep = evaluate(self.scenario, ckpt.ActorPolicy(actor), self.validation_evader(),
-                           cfg.validation_episodes, cfg.validation_seed)
-            scores[name] = {"success": float(rep.success.rate), "defended": float(rep.defended.rate)}
-        best = max(scores, key=lambda n: (scores[n]["success"], scores[n]["defended"]))
-        return best, self.candidates()[best], scores
+        for name, policy in policies.items():
+            by_ratio = {}
+            for ratio in ratios:
+                rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, self.validation_evader(),
+                               cfg.validation_episodes, cfg.validation_seed)
+                by_ratio[f"{ratio:g}"] = {"success": float(rep.success.rate), "defended": float(rep.defended.rate)}
+            scores[name] = {"success": float(np.mean([v["success"] for v in by_ratio.values()])),
+                            "defended": float(np.mean([v["defended"] for v in by_ratio.values()])),
+                            "by_ratio": by_ratio}
+        if cfg.validation_rule == "vs_scripted":
+            base = scores["scripted"]["by_ratio"]
+            for name in candidates:
+                scores[name]["margin_vs_scripted"] = min(v["success"] - base[r]["success"]
+                                                         for r, v in scores[name]["by_ratio"].items())
+            key = lambda n: (scores[n]["margin_vs_scripted"], scores[n]["success"], scores[n]["defended"])
+        else:
+            key = lambda n: (scores[n]["success"], scores[n]["defended"])
+        best = max(candidates, key=key)
+        return best, candidates[best], scores
 
     # -- checkpoints -----------------------------------------------------------------------------
     def state_dict(self) -> dict:
@@ -355,6 +396,7 @@ class Trainer:
             "scenario": self.scenario.to_dict(), "generation": self.generation, "episodes_done": self.episodes_done,
             "env_steps": self.env_steps, "grad_steps": self.grad_steps, "pop": self.pop.clone(),
             "fitness": torch.from_numpy(self.fitness.copy()), "pursuer": self.pursuer.state_dict(),
+            "fit_sum": torch.from_numpy(self.fit_sum.copy()), "fit_count": torch.from_numpy(self.fit_count.copy()),
             "enemy": self.enemy.state_dict() if self.enemy else None, "replay": self.replay.state_dict(),
             "enemy_replay": self.enemy_replay.state_dict() if self.enemy_replay else None,
             "memory": self.memory.state_dict(), "rng": self.rng.state_dict(),
@@ -365,7 +407,7 @@ class Trainer:
         stored, current = dict(state["config"]), self.cfg.to_dict()
         stored.pop("episodes"), current.pop("episodes")
         if stored != current:
-            diff = [k for k in stored if stored[k] != current.get(k)]
+            diff = sorted(k for k in set(stored) | set(current) if stored.get(k) != current.get(k))
             raise ckpt.CheckpointError(f"{where}: the run was started with a different config "
                                        f"(differs in: {', '.join(diff)}); resume without changing options")
         ckpt.check_spec(state["obs_spec"], self.scenario, where)
@@ -373,6 +415,7 @@ class Trainer:
         self.env_steps, self.grad_steps = int(state["env_steps"]), int(state["grad_steps"])
         self.pop = state["pop"].clone()
         self.fitness = state["fitness"].numpy().copy()
+        self.fit_sum, self.fit_count = state["fit_sum"].numpy().copy(), state["fit_count"].numpy().copy()
         self.pursuer.load_state_dict(state["pursuer"])
         if self.enemy is not None:
             self.enemy.load_state_dict(state["enemy"])

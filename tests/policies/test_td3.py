@@ -96,3 +96,17 @@ def test_bc_weight_pulls_the_actor_toward_the_stored_actions():
     # alpha 2.5: lambda = 2.5 / mean|Q| = 2.5 / 0.5; loss = -5 * 0.5 + (0.5 - -0.5)^2
     assert actor_loss(actor, LinearTwin(), obs, stored, 2.5).item() == pytest.approx(-2.5 + 1.0)
     assert actor_loss(actor, LinearTwin(), obs, stored, 0.0).item() == pytest.approx(-0.5)
+
+
+def test_reward_scale_scales_the_critic_target():
+    batch = {"obs": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1, "reward": torch.randn(8) * 100,
+             "next_obs": torch.randn(8, 3), "done": torch.zeros(8)}
+    scaled = TD3Agent(3, 2, TD3Config(reward_scale=0.01), torch.Generator().manual_seed(0))
+    plain = TD3Agent(3, 2, TD3Config(), torch.Generator().manual_seed(0))
+    td3_update(scaled, batch)
+    td3_update(plain, {**batch, "reward": batch["reward"] * 0.01})
+    for a, b in zip(scaled.critic.parameters(), plain.critic.parameters()):
+        assert torch.equal(a, b)
+    unscaled = TD3Agent(3, 2, TD3Config(), torch.Generator().manual_seed(0))
+    td3_update(unscaled, batch)
+    assert not all(torch.equal(a, b) for a, b in zip(unscaled.critic.parameters(), plain.critic.parameters()))

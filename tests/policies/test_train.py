@@ -121,3 +121,55 @@ def test_mixed_speed_ratios_fly_every_ratio_each_generation():
     assert record["episodes"] == 2 * plans[0].n_worlds
     assert {"charts/success_ratio_1.4", "charts/success_ratio_4"} <= set(record)
     assert "charts/speed_ratio" not in record
+
+
+@pytest.mark.parametrize("common", [True, False])
+def test_common_worlds_give_the_population_the_same_draw(common):
+    trainer = Trainer(tiny(evader="scripted", worlds_per_individual=2, common_worlds=common))
+    trainer.pop[1] = trainer.pop[0]                                   # two identical individuals
+    roll = trainer.rollout()
+    same = roll["fitness"][0] == roll["fitness"][1]
+    assert same == common                # same actor, same worlds: same fitness; own worlds: a different one
+    plan = trainer.rollout_plan()
+    td3_rows = plan.group == plan.n_groups - 1
+    assert (plan.seed_group[td3_rows] != 0).all() if common else plan.seed_group is None
+
+
+def test_a_carried_elite_is_ranked_by_its_mean_fitness():
+    trainer = Trainer(tiny(evader="scripted", sync_period=1000))
+    trainer.run_generation()
+    assert trainer.fit_count[0] == 1 and (trainer.fit_count[1:] == 0).all()
+    first = trainer.fit_sum[0]
+    trainer.run_generation()
+    if trainer.fit_count[0] == 2:        # the elite kept its place: its history is both generations
+        assert trainer.fit_sum[0] != first
+    # a history of bad generations outweighs one good draw: the elite loses its place to the child
+    trainer.fit_sum[0], trainer.fit_count[0] = -1e6, 100
+    elite = trainer.pop[0].clone()
+    trainer.run_generation()
+    assert not torch.equal(trainer.pop[0], elite) and trainer.fit_count[0] == 1
+
+
+def test_champion_is_validated_at_every_training_speed_ratio(tmp_path):
+    trainer = Trainer(tiny(evader="scripted", speed_ratios=[1.4, 3.0], validation_candidates=2))
+    name, actor, scores = trainer.choose_champion()
+    assert set(scores) == {"td3", "elite", "rank2"}
+    for s in scores.values():
+        assert set(s["by_ratio"]) == {"1.4", "3"}
+        assert s["success"] == pytest.approx(np.mean([v["success"] for v in s["by_ratio"].values()]))
+    assert scores[name]["success"] == max(s["success"] for s in scores.values())
+
+
+def test_vs_scripted_rule_picks_the_largest_worst_ratio_margin():
+    trainer = Trainer(tiny(evader="scripted", speed_ratios=[1.4, 3.0], validation_candidates=2,
+                           validation_rule="vs_scripted"))
+    name, actor, scores = trainer.choose_champion()
+    assert name != "scripted" and "scripted" in scores
+    base = scores["scripted"]["by_ratio"]
+    for cand in ("td3", "elite", "rank2"):
+        margins = [scores[cand]["by_ratio"][r]["success"] - base[r]["success"] for r in ("1.4", "3")]
+        assert scores[cand]["margin_vs_scripted"] == pytest.approx(min(margins))
+    assert scores[name]["margin_vs_scripted"] == max(scores[c]["margin_vs_scripted"] for c in ("td3", "elite", "rank2"))
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="validation_rule"):
+        tiny(validation_rule="best")
