@@ -50,6 +50,8 @@ class RolloutPlan:
     evader_noisy: bool            # the co-trained enemy explores too
     seed_group: np.ndarray | None = None  # [B] the group whose seeds a world takes (None: its own group); the
                                           # trainer's `common_worlds` gives the whole population the same worlds
+    scripted_evader: np.ndarray | None = None  # [B] worlds flown against the scripted enemy although `evader` is
+                                               # set (`scripted_evader_share`); None: none
 
     @property
     def n_worlds(self) -> int:
@@ -79,6 +81,8 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     B, U, T = len(ids), sc.n_pursuers_max, sc.max_steps
     group, G = plan.group[ids], plan.n_groups
     demo = group == G
+    scripted_enemy = (np.zeros(B, bool) if plan.scripted_evader is None or plan.evader is None
+                      else np.asarray(plan.scripted_evader, bool)[ids])
     scale = action_scale(sc)
     seed_group = plan.group if plan.seed_group is None else plan.seed_group
     rngs = [world_seeds(plan.seed, plan.generation, int(seed_group[i]), int(plan.episode[i])) for i in ids]
@@ -109,13 +113,16 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
             act[:, U] = scripted.evader(env.world.read_only(), sc)[:, -1] / scale
         else:
             act[:, U] = enemy(obs[:, U]) + plan.evader_noisy * plan.exploration_noise * step_noise[:, U]
+            if scripted_enemy.any():
+                act[scripted_enemy, U] = (scripted.evader(env.world.index(scripted_enemy).read_only(), sc)[:, -1]
+                                          / scale)
         np.clip(act, -1.0, 1.0, out=act)
         nxt, rew, term, _, info = env.step(act.astype(np.float64) * scale)
         acting = info["acting"]
         b, a = np.nonzero(acting[:, :U])
         p_parts.append(_transitions(obs, act, rew, nxt, term, b, a, steps, ids))
         if plan.evader_noisy:
-            (be,) = np.nonzero(acting[:, U])
+            (be,) = np.nonzero(acting[:, U] & ~scripted_enemy)   # the enemy learns from its own worlds only
             e_parts.append(_transitions(obs, act, rew, nxt, term, be, np.full(len(be), U), steps, ids))
         ret += rew[:, :U].sum(axis=1) / n_present
         enemy_steps += acting[:, U]

@@ -164,12 +164,17 @@ class Trainer:
                     else self.scenario.replace(speed_ratio=cfg.speed_ratios[ratio_index]))
         actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
         seed_group = np.where(group < self.pop.shape[0], 0, group) if cfg.common_worlds else None
+        scripted_evader = None
+        if self.enemy is not None and cfg.scripted_evader_share > 0:  # the first share of each group's worlds
+            local = np.concatenate([np.arange(n) for n in sizes])
+            scripted_evader = local < np.repeat([round(cfg.scripted_evader_share * n) for n in sizes], sizes)
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
         return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
-                           evader_noisy=self.enemy is not None, seed_group=seed_group)
+                           evader_noisy=self.enemy is not None, seed_group=seed_group,
+                           scripted_evader=scripted_evader)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -352,10 +357,15 @@ class Trainer:
             out["elite" if rank == 0 else f"rank{rank + 1}"] = actor
         return out
 
-    def validation_evader(self) -> Callable:
+    def validation_evaders(self) -> dict[str, Callable]:
+        """The enemies the validation flies against: the frozen one, or the co-trained one (and the scripted one
+        too with `scripted_evader_share`)."""
         if self.enemy is None:
-            return self.frozen_evader
-        return ckpt.ActorPolicy(self.enemy.actor, "evader")
+            return {"": self.frozen_evader}
+        out = {"": ckpt.ActorPolicy(self.enemy.actor, "evader")}
+        if self.cfg.scripted_evader_share > 0:
+            out = {"td3 enemy ": out[""], "scripted enemy ": scripted.evader}
+        return out
 
     def choose_champion(self) -> tuple[str, Actor, dict]:
         """The candidate with the best capture rate on validation episodes (seed `validation_seed`), at every one
@@ -371,10 +381,12 @@ class Trainer:
         scores = {}
         for name, policy in policies.items():
             by_ratio = {}
-            for ratio in ratios:
-                rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, self.validation_evader(),
-                               cfg.validation_episodes, cfg.validation_seed)
-                by_ratio[f"{ratio:g}"] = {"success": float(rep.success.rate), "defended": float(rep.defended.rate)}
+            for enemy_name, enemy in self.validation_evaders().items():
+                for ratio in ratios:
+                    rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, enemy,
+                                   cfg.validation_episodes, cfg.validation_seed)
+                    by_ratio[f"{enemy_name}{ratio:g}"] = {"success": float(rep.success.rate),
+                                                          "defended": float(rep.defended.rate)}
             scores[name] = {"success": float(np.mean([v["success"] for v in by_ratio.values()])),
                             "defended": float(np.mean([v["defended"] for v in by_ratio.values()])),
                             "by_ratio": by_ratio}

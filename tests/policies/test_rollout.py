@@ -43,3 +43,19 @@ def test_worlds_are_seeded_per_generation_group_and_episode():
     t.generation = 1
     b = fly(t.rollout_plan(), np.arange(plan.n_worlds))
     assert not np.array_equal(a["ret"], b["ret"])
+
+
+def test_scripted_evader_share_flies_those_worlds_against_the_scripted_enemy():
+    import dataclasses
+    t = Trainer(tiny(evader="td3", worlds_per_individual=4, td3_worlds=2, scripted_evader_share=0.5))
+    plan = t.rollout_plan()
+    mask = plan.scripted_evader
+    for g in range(plan.n_groups):                       # the first half of every group's worlds
+        n = int((plan.group == g).sum())
+        assert list(mask[plan.group == g]) == [i < n // 2 for i in range(n)]
+    mixed = fly(plan, np.arange(plan.n_worlds))
+    scripted_only = fly(dataclasses.replace(plan, evader=None, evader_noisy=False), np.arange(plan.n_worlds))
+    pop = mask & (plan.group < plan.n_groups - 1)        # population worlds (no exploration noise)
+    assert np.array_equal(mixed["ret"][pop], scripted_only["ret"][pop])
+    assert np.array_equal(mixed["outcome"][pop], scripted_only["outcome"][pop])
+    assert len(mixed["enemy_obs"]) > 0 and not mask[mixed["enemy_world"]].any()   # it learns from its own worlds

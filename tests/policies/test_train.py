@@ -173,3 +173,12 @@ def test_vs_scripted_rule_picks_the_largest_worst_ratio_margin():
     from sim.config import ConfigError
     with pytest.raises(ConfigError, match="validation_rule"):
         tiny(validation_rule="best")
+
+
+def test_validation_flies_against_both_enemies_with_a_scripted_share():
+    trainer = Trainer(tiny(evader="td3", scripted_evader_share=0.5, speed_ratios=[1.4, 3.0]))
+    name, actor, scores = trainer.choose_champion()
+    assert set(scores[name]["by_ratio"]) == {"td3 enemy 1.4", "td3 enemy 3", "scripted enemy 1.4", "scripted enemy 3"}
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="scripted_evader_share"):
+        tiny(evader="scripted", scripted_evader_share=0.5)
