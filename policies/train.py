@@ -373,7 +373,7 @@ class Trainer:
         the highest mean capture rate; 'vs_scripted': the largest worst-ratio margin over the scripted pursuit
         flown on the same episodes (its scores are returned as 'scripted')."""
         cfg = self.cfg
-        ratios = cfg.speed_ratios or (self.scenario.speed_ratio,)
+        ratios = tuple(dict.fromkeys(cfg.speed_ratios)) or (self.scenario.speed_ratio,)  # a repeated ratio once
         candidates = self.candidates()
         policies = {name: ckpt.ActorPolicy(actor) for name, actor in candidates.items()}
         if cfg.validation_rule == "vs_scripted":

@@ -22,3 +22,18 @@ def test_committed_pursuer_loads_and_flies(name):
     report = evaluate(cfg, policy, scripted.evader, 8, 1000)
     assert report.episodes == 8
     assert np.isfinite(report.mean_pursuers_lost)
+
+
+def test_committed_cotrained_enemy_loads_and_flies():
+    cfg = ScenarioConfig(time_limit_s=20.0)
+    enemy = ckpt.load_actor_policy(PRETRAINED / "cotrained_evader.pt", cfg)
+    assert enemy.role == "evader"
+    report = evaluate(cfg, scripted.pursuers, enemy, 8, 1000)
+    assert report.episodes == 8
+
+
+@pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml"])
+def test_committed_training_configs_load(name):
+    from policies.config import TrainConfig
+    cfg = TrainConfig.load(PRETRAINED / name)
+    assert cfg.algo == "gm-td3" and cfg.td3.reward_scale == 0.02
