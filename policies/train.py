@@ -492,7 +492,7 @@ def train(cfg: TrainConfig, out: Path, resume: bool = False, progress: Callable[
             trainer.save_actors(out)
     champion = trainer.choose_champion()
     trainer.save_actors(out, champion)
-    log(f"champion: {champion[0]} (validation {champion[2]})")
+    log(_champion_summary(champion, cfg.validation_episodes))
     return trainer
 
 
@@ -515,6 +515,18 @@ def _imitation_actor(trainer: Trainer, out: Path, log: Callable[[str], None]) ->
                                        {"imitation": report.rounds, "wall_s": time.perf_counter() - t0}))
     log(f"imitation: {report.samples} states in {time.perf_counter() - t0:.0f} s -> {path}")
     return actor
+
+
+def _champion_summary(champion: tuple[str, Actor, dict], episodes: int) -> str:
+    """The validation as a few readable lines: the champion, then each candidate's capture rate per case."""
+    name, _, scores = champion
+    lines = [f"champion: {name} (validation capture, {episodes} episodes per case)"]
+    for cand, score in scores.items():
+        cases = ", ".join(f"{case} {v['success']:.1%}" for case, v in score["by_ratio"].items())
+        margin = (f"; worst margin over scripted {score['margin_vs_scripted']:+.1%}"
+                  if "margin_vs_scripted" in score else "")
+        lines.append(f"  {cand}: mean {score['success']:.1%} ({cases}){margin}")
+    return "\n".join(lines)
 
 
 def _truncate_metrics(path: Path, generation: int) -> None:

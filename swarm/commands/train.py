@@ -5,8 +5,11 @@
     swarm train --algo gm-td3 --ray auto --workers 16   # rollouts on a Ray cluster (docs/SCALING.md)
 
 The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `state.pt` (resumable, every
-`checkpoint_every` generations) and actor checkpoints `pursuer.pt` (the champion: elite or TD3 actor, whichever
-captures more on validation episodes), `pursuer_elite.pt`, `pursuer_td3.pt`, `evader.pt` (co-trained enemy).
+`checkpoint_every` generations) and actor checkpoints `pursuer.pt` (the champion: of the TD3 actor and the
+population's `validation_candidates` fittest, the one that captures most on validation episodes, at every
+training speed ratio; `validation_rule`), `pursuer_td3.pt`, `pursuer_elite.pt`, `pursuer_rank2.pt`, ...,
+`evader.pt` (co-trained enemy). The config keys (TOML tables [train], [td3], [evo], [imitation], [scenario]) are
+documented in policies/config.py; policies/pretrained/gm_td3.toml is the shipped one.
 """
 
 from __future__ import annotations
