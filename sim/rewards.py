@@ -9,7 +9,8 @@ Pursuer i (eq. 24): r = c1 r_single + c2 r_all + c3 r_danger + c4 r_bound (+ ter
 - r_bound (eq. 28) = `bound_reward` outside the battlefield.
 - terminal (project choice): + capture_reward on capture, - breach_reward on breach.
 Enemy (eq. 29-30): r = b1 r'_all + b2 r'_danger + b3 r'_bound (+ terminal), r'_all = b_all (d_PA - d_PA'),
-r'_danger over pursuers and NFZ edges, terminal + breach_reward on breach, - capture_reward on capture.
+r'_danger over pursuers and NFZ edges, terminal + breach_reward on breach, - capture_reward on capture, and
+- evader_step_cost every step (not in the paper, 0 by default).
 UAVs not alive before the step earn 0; a UAV lost in the step earns that step's penalties.
 """
 
@@ -79,6 +80,8 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
     if np.logical_or.reduce(events.captured | events.breached, axis=None):
         terminal = events.captured * cfg.capture_reward - events.breached * cfg.breach_reward
         reward += terminal[:, None] * weights[3]
+    if cfg.evader_step_cost:
+        reward[:, U] -= cfg.evader_step_cost
     earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)
 

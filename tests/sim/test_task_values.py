@@ -86,6 +86,15 @@ def test_rewards_by_hand():
     assert np.all(res.rewards[0, 1:-1] == 0)
 
 
+def test_evader_step_cost_is_taken_from_the_enemy_only():
+    world = _world()
+    cfg = CFG.replace(evader_step_cost=1.5)
+    _, plain = step(world, np.zeros((1, world.n_agents, 2)), CFG)
+    _, costly = step(world, np.zeros((1, world.n_agents, 2)), cfg)
+    assert costly.rewards[0, -1] == pytest.approx(plain.rewards[0, -1] - 1.5)
+    np.testing.assert_array_equal(costly.rewards[0, :-1], plain.rewards[0, :-1])
+
+
 def test_danger_reward_between_teammates():
     cfg = CFG
     w = build_world(cfg, [[200.0, 250.0], [200.0, 255.0]], 1.0, 0.0, [450.0, 450.0], 2.0, 0.0, [100.0, 100.0])
