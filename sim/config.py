@@ -90,6 +90,9 @@ class ScenarioConfig:
     evader_b_all: float = _f(1.0, -1e6, 1e6, CHOICE, "b1, weight of r'_all")
     evader_b_danger: float = _f(1.0, -1e6, 1e6, CHOICE, "b2, weight of r'_danger")
     evader_b_bound: float = _f(1.0, -1e6, 1e6, CHOICE, "b3, weight of r'_bound")
+    evader_lost_reward: float = _f(0.0, -1e6, 1e6, CHOICE,
+                                   "not in the paper: terminal reward to the enemy when it is lost (NFZ, bounds, "
+                                   "collision); < 0 keeps a step cost from making a crash its best way out")
     evader_step_cost: float = _f(0.0, -1e6, 1e6, CHOICE,
                                  "not in the paper: subtracted from the enemy's reward every step it flies (0: the "
                                  "paper's reward); > 0 makes hiding until the time limit cost the enemy, so a "

@@ -10,7 +10,7 @@ Pursuer i (eq. 24): r = c1 r_single + c2 r_all + c3 r_danger + c4 r_bound (+ ter
 - terminal (project choice): + capture_reward on capture, - breach_reward on breach.
 Enemy (eq. 29-30): r = b1 r'_all + b2 r'_danger + b3 r'_bound (+ terminal), r'_all = b_all (d_PA - d_PA'),
 r'_danger over pursuers and NFZ edges, terminal + breach_reward on breach, - capture_reward on capture, and
-- evader_step_cost every step (not in the paper, 0 by default).
+- evader_step_cost every step and + evader_lost_reward when it is lost (both not in the paper, 0 by default).
 UAVs not alive before the step earn 0; a UAV lost in the step earns that step's penalties.
 """
 
@@ -82,6 +82,8 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
         reward += terminal[:, None] * weights[3]
     if cfg.evader_step_cost:
         reward[:, U] -= cfg.evader_step_cost
+    if cfg.evader_lost_reward:
+        reward[:, U] += events.lost[:, U] * cfg.evader_lost_reward
     earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)
 

@@ -95,6 +95,17 @@ def test_evader_step_cost_is_taken_from_the_enemy_only():
     np.testing.assert_array_equal(costly.rewards[0, :-1], plain.rewards[0, :-1])
 
 
+def test_evader_lost_reward_when_the_enemy_crashes():
+    # the enemy 1 m from the battlefield's east edge, flying east: out of bounds after the step
+    cfg = CFG.replace(evader_lost_reward=-200.0)
+    w = build_world(cfg, [[200.0, 250.0]], 2.0, 0.0, [cfg.width_m - 0.5, 250.0], 2.0, 0.0, [100.0, 250.0])
+    _, plain = step(w, np.zeros((1, w.n_agents, 2)), CFG)
+    _, lost = step(w, np.zeros((1, w.n_agents, 2)), cfg)
+    assert plain.events.lost[0, -1]
+    assert lost.rewards[0, -1] == pytest.approx(plain.rewards[0, -1] - 200.0)
+    np.testing.assert_array_equal(lost.rewards[0, :-1], plain.rewards[0, :-1])
+
+
 def test_danger_reward_between_teammates():
     cfg = CFG
     w = build_world(cfg, [[200.0, 250.0], [200.0, 255.0]], 1.0, 0.0, [450.0, 450.0], 2.0, 0.0, [100.0, 100.0])
