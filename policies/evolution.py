@@ -94,6 +94,11 @@ def tournament(rng: np.random.Generator, pool: int, size: int) -> int:
     return int(rng.integers(0, pool, size=min(size, pool)).min())
 
 
+def rank_order(fitness: np.ndarray) -> np.ndarray:
+    """Row indices fittest first (ties keep their order): how `evolve` sorts the population."""
+    return np.argsort(-np.asarray(fitness), kind="stable")
+
+
 def evolve(pop: torch.Tensor, fitness: np.ndarray, cfg: EvoConfig, layout: ActorLayout, memory: GeneticMemory,
            rng: np.random.Generator, generator: torch.Generator) -> tuple[torch.Tensor, np.ndarray]:
     """One generation of the GA. pop [K, P], fitness [K] -> (new pop sorted elite-first, rows for gradient training).
@@ -104,7 +109,7 @@ def evolve(pop: torch.Tensor, fitness: np.ndarray, cfg: EvoConfig, layout: Actor
     their individuals; a child takes its first parent's memory.
     """
     k = pop.shape[0]
-    order = np.argsort(-np.asarray(fitness), kind="stable")
+    order = rank_order(fitness)
     parents = pop[torch.from_numpy(order)].clone()
     memory.permute(order)
     top = max(k // 2, cfg.n_elite, 1)

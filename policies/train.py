@@ -34,7 +34,7 @@ from sim.world import Outcome
 from policies import checkpoint as ckpt
 from policies import scripted
 from policies.config import TrainConfig, algo_preset
-from policies.evolution import evolve
+from policies.evolution import evolve, rank_order
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.replay import GeneticMemory, ReplayBuffer
@@ -166,8 +166,8 @@ class Trainer:
         seed_group = np.where(group < self.pop.shape[0], 0, group) if cfg.common_worlds else None
         scripted_evader = None
         if self.enemy is not None and cfg.scripted_evader_share > 0:  # the first share of each group's worlds
-            local = np.concatenate([np.arange(n) for n in sizes])
-            scripted_evader = local < np.repeat([round(cfg.scripted_evader_share * n) for n in sizes], sizes)
+            scripted_evader = episode - first < np.repeat([round(cfg.scripted_evader_share * n) for n in sizes],
+                                                          sizes)
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
         return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
@@ -301,8 +301,8 @@ class Trainer:
                 captured[worst] = roll["captured"][-1]
                 injected = True
             best = int(np.argmax(fit_pop))
-            order = np.argsort(-fit_pop, kind="stable")  # what evolve sorts by
-            self.fit_sum, self.fit_count = self._carried(self.fit_sum + fit_now, self.fit_count + 1, order)
+            self.fit_sum, self.fit_count = self._carried(self.fit_sum + fit_now, self.fit_count + 1,
+                                                         rank_order(fit_pop))
             record.update({"charts/fitness_best": float(fit_pop.max()), "charts/fitness_mean": float(fit_now.mean()),
                            "charts/success_best": float(captured[best]),
                            "charts/elite_generations": int(self.fit_count[0]),
@@ -345,10 +345,6 @@ class Trainer:
         return self.episodes_done >= self.cfg.episodes
 
     # -- the result ------------------------------------------------------------------------------
-    def elite_actor(self) -> Actor:
-        actor = Actor(OBS_DIM, ACTION_DIM)
-        return flat_to_actor_(self.pop[0], actor) if self.pop.shape[0] else self.pursuer.actor
-
     def candidates(self) -> dict[str, Actor]:
         """The TD3 actor, the elite and the next `validation_candidates - 1` ranks (`rank2`, ...)."""
         out = {"td3": self.pursuer.actor}
@@ -378,10 +374,11 @@ class Trainer:
         policies = {name: ckpt.ActorPolicy(actor) for name, actor in candidates.items()}
         if cfg.validation_rule == "vs_scripted":
             policies["scripted"] = scripted.pursuers
+        enemies = self.validation_evaders()
         scores = {}
         for name, policy in policies.items():
             by_ratio = {}
-            for enemy_name, enemy in self.validation_evaders().items():
+            for enemy_name, enemy in enemies.items():
                 for ratio in ratios:
                     rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, enemy,
                                    cfg.validation_episodes, cfg.validation_seed)

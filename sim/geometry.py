@@ -68,6 +68,16 @@ def wrap_pi_fast(angle_rad: np.ndarray) -> np.ndarray:
     return a
 
 
+@functools.lru_cache(maxsize=64)
+def flat_row_starts(B: int, U: int, world_stride: int, row_stride: int) -> np.ndarray:
+    """[B, U, 1] int64 flat offsets b * world_stride + i * row_stride (read-only, cached): added to per-row indices
+    [B, U, k] they index the flattened array, one gather instead of fancy indexing on three axes."""
+    starts = (np.arange(B, dtype=np.int64)[:, None] * world_stride
+              + np.arange(U, dtype=np.int64)[None, :] * row_stride)[:, :, None]
+    starts.flags.writeable = False
+    return starts
+
+
 @functools.lru_cache(maxsize=32)
 def _off_diagonal(n: int) -> np.ndarray:
     """[1, n, n] bool, False on the diagonal (read-only)."""

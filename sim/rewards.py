@@ -16,14 +16,12 @@ UAVs not alive before the step earn 0; a UAV lost in the step earns that step's 
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.events import Events
 from sim.encircle import chord_table
-from sim.geometry import Geometry
+from sim.geometry import Geometry, flat_row_starts
 from sim.sensing import comms_neighbours
 from sim.world import World
 
@@ -64,9 +62,9 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
     nbr, nbr_ok = comms_neighbours(after, geom_after, cfg)
     if nbr.shape[2]:
         B, A, n_obj = geom_after.dist_m.shape
-        d_ij = geom_after.dist_m.reshape(-1)[nbr + _row_starts(B, U, A * n_obj, n_obj)]
+        d_ij = geom_after.dist_m.reshape(-1)[nbr + flat_row_starts(B, U, A * n_obj, n_obj)]
         slot = before.slot[:, :U]
-        gap = np.abs(slot[:, :, None] - before.slot.reshape(-1)[nbr + _row_starts(B, 1, A, 0)])
+        gap = np.abs(slot[:, :, None] - before.slot.reshape(-1)[nbr + flat_row_starts(B, 1, A, 0)])
         d_exp = chord_table(cfg, U)[before.n_slots[:, None, None], gap]
         spread = np.add.reduce(np.where(nbr_ok, np.abs(d_ij - d_exp), 0.0), 2) / np.maximum(np.add.reduce(nbr_ok, 2), 1)
     else:
@@ -86,14 +84,6 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
         reward[:, U] += events.lost[:, U] * cfg.evader_lost_reward
     earning = before.alive & (before.outcome == 0)[:, None]
     return np.where(earning, reward, 0.0)
-
-
-@functools.lru_cache(maxsize=64)
-def _row_starts(B: int, U: int, world_stride: int, row_stride: int) -> np.ndarray:
-    """[B, U, 1] int64 flat offsets b * world_stride + i * row_stride (read-only, cached)."""
-    starts = (np.arange(B)[:, None] * world_stride + np.arange(U)[None, :] * row_stride)[:, :, None]
-    starts.flags.writeable = False
-    return starts
 
 
 def _weights(cfg: ScenarioConfig, U: int) -> np.ndarray:

@@ -11,13 +11,12 @@ Comms: a pursuer hears up to `comm_max_neighbours` nearest alive teammates withi
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.geometry import Geometry
+from sim.geometry import Geometry, flat_row_starts
 from sim.world import World
 
 N_TRACK_SLOTS = 5
@@ -47,7 +46,7 @@ def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
     key = np.where(seen, geom.dist_m, np.inf)
     n_keep = min(cfg.radar_max_tracks, N_TRACK_SLOTS, n_obj)
     order = key.argsort(axis=2, kind="stable")[:, :, :n_keep]
-    flat = order + _row_starts(B * n_agents, n_obj).reshape(B, n_agents, 1)                       # into [B*A*(A+K)]
+    flat = order + flat_row_starts(B, n_agents, n_agents * n_obj, n_obj)                       # into [B*A*(A+K)]
     d = key.reshape(-1)[flat]
     valid = d < np.inf
     ox, oy = dx.reshape(-1)[flat], dy.reshape(-1)[flat]                                            # [B, A, n]
@@ -65,14 +64,6 @@ def radar(world: World, geom: Geometry, cfg: ScenarioConfig) -> RadarTracks:
     return RadarTracks(d, b, valid, is_nfz)
 
 
-@functools.lru_cache(maxsize=64)
-def _row_starts(rows: int, width: int) -> np.ndarray:
-    """[rows, 1] int64: flat index of the first element of each row of a [rows, width] array (read-only)."""
-    starts = (np.arange(rows, dtype=np.int64) * width)[:, None]
-    starts.flags.writeable = False
-    return starts
-
-
 def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
     """([B, U, M] teammate index, [B, U, M] bool valid): each pursuer's nearest alive teammates in comms range,
     M = comm_max_neighbours (at most U - 1)."""
@@ -82,5 +73,5 @@ def comms_neighbours(world: World, geom: Geometry, cfg: ScenarioConfig) -> tuple
     key = np.where(dist <= cfg.comm_range_m, dist, np.inf)
     order = key.argsort(axis=2, kind="stable")[:, :, :m]
     B = key.shape[0]
-    valid = key.reshape(-1)[order + _row_starts(B * U, U).reshape(B, U, 1)] < np.inf
+    valid = key.reshape(-1)[order + flat_row_starts(B, U, U * U, U)] < np.inf
     return order, valid
