@@ -12,7 +12,7 @@
   `info["episode_return"]` [B, A] and `info["episode_steps"]` [B] its totals; the returned `obs` rows are the new
   worlds'.
 
-Observations are `sim.observe.observe`'s: `OBS_DIM` values per UAV (version `OBS_VERSION`, 3: the paper's 16, then
+Observations are `sim.observe.observe`'s: `OBS_DIM` values per UAV (version `OBS_VERSION`, 4: the paper's 16, then
 10 project-choice extras, documented in `sim.observe`'s docstring); agents not alive observe zeros.
 """
 

@@ -1,10 +1,18 @@
 """Guard posts: the team's formation plan around the PA (project choice, not in the paper).
 
 Posts sit on a circle around the PA, PA radius + (enemy distance - PA radius) x `RING_FRAC` / speed ratio,
-clipped to `RING_MIN_M`..`RING_MAX_M` outside the PA edge, spread evenly over an arc of `ARC_BASE_RAD` x speed
-ratio centred on the enemy's bearing from the PA (a full even ring at high ratios). Posts are matched to alive
-pursuers by the cyclic rotation of their angular order around the PA with the least squared angle error, so
-neighbours never cross. The plan needs every teammate's position (shared over comms) and the enemy's.
+clipped to `RING_MIN_M`..`RING_MAX_M` outside the PA edge, `POST_SPACING_PER_RATIO_RAD` x speed ratio apart (at
+most `POST_SPACING_MAX_RAD`, and at most 2 pi / n: a full even ring), centred on the enemy's bearing from the PA.
+One post always sits on that bearing, the enemy's straight line in: an odd team's middle post, and an even team is
+shifted half a spacing counter-clockwise to put one there (a symmetric even team leaves its widest-open gap on
+exactly that line). Posts are matched to alive pursuers by the cyclic rotation of their angular order around the
+PA with the least squared angle error, so neighbours never cross. The plan needs every teammate's position (shared
+over comms) and the enemy's.
+
+Why a spacing and not an arc: with posts spread over a fixed arc the gap between neighbours grew as the team
+shrank, and the scripted pursuit's capture rate swung with the team size (at ratio 4: 2% / 3% / 50% / 40% with
+3 / 4 / 5 / 6 pursuers). The spacing was chosen on seed 3000 (60-120 episodes per team size and ratio; the
+reported figures use the held-out seeds 1000+, docs/RESULTS.md).
 
 Used by the scripted pursuit (`policies.scripted.pursuers`) and, as a hint, by the observation (`sim.observe`,
 fields `post_dist` / `post_bearing`), so a learned policy and the scripted one plan from the same formation.
@@ -17,14 +25,14 @@ import functools
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
 from sim.geometry import wrap_pi_fast
 from sim.world import World
 
 RING_FRAC = 0.5
 RING_MIN_M = 3.0
 RING_MAX_M = 25.0
-ARC_BASE_RAD = 1.2
+POST_SPACING_PER_RATIO_RAD = 0.37
+POST_SPACING_MAX_RAD = 1.05
 
 
 def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
@@ -72,15 +80,13 @@ def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
     cache = cfg.__dict__.setdefault("_guard_post_tables_cache", {})
     if U not in cache:
         ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
-        arc = min(ARC_BASE_RAD * ratio, 2 * np.pi)
         n = np.maximum(np.arange(U + 1), 1)[:, None]                                 # [U + 1, 1]
         nf = n.astype(float)
         k = np.arange(U)
-        # post angles relative to the enemy's bearing, in angular order (a full ring wraps: still a cyclic order)
-        if arc >= 2 * np.pi - 1e-6:
-            post_rel = wrap_pi((2 * np.pi / nf) * k)                                 # [U + 1, U]
-        else:
-            post_rel = (arc / np.maximum(nf - 1, 1)) * k - (arc / 2) * (nf > 1)
+        spacing = np.minimum(min(POST_SPACING_PER_RATIO_RAD * ratio, POST_SPACING_MAX_RAD), 2 * np.pi / nf)
+        # post angles relative to the enemy's bearing, in angular order (less than one turn): centred, and an even team
+        # shifted half a spacing so that one post is at 0 (entries k >= n are never read)
+        post_rel = spacing * (k - (nf - 1) / 2) + np.where(n % 2 == 0, spacing / 2, 0.0)   # [U + 1, U]
         index = (k[None, None, :] + k[None, :, None]) % n[:, :, None]                # [U + 1, S, U]
         posts = np.take_along_axis(post_rel, index.reshape(U + 1, -1), axis=1).reshape(U + 1, U, U)
         penalty = np.where(k[:, None] < n[None, :, 0], 0.0, np.inf)                  # [S, U + 1]

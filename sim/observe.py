@@ -23,6 +23,8 @@ Version 3 appends 2 more (project choice): the nearest NFZ edge, all round (NFZs
 not limited to the radar fan, whose unlabelled tracks do not say which is an NFZ):
     nfz_dist / radar_range_m (clipped to 1), nfz_bearing / pi     (1, 0) when there is no NFZ
 Measured reason: a cloned policy without them lost 0.5 pursuers per episode to NFZ collisions (docs/RESULTS.md).
+Version 4: the same 26 fields; the guard posts behind `post_dist` / `post_bearing` are laid out by spacing, with
+one post on the enemy's line (`sim.guard`), so a version-3 policy reads them wrong and is refused.
 The first 16 values are unchanged, so `obs[..., :PAPER_OBS_DIM]` is the paper's observation.
 """
 
@@ -39,7 +41,7 @@ from sim.guard import guard_posts
 from sim.sensing import N_TRACK_SLOTS, radar
 from sim.world import World, speed_limits
 
-OBS_VERSION = 3
+OBS_VERSION = 4
 PAPER_FIELDS: tuple[str, ...] = ("x", "y", "speed", "heading", "goal_dist", "goal_bearing") + tuple(
     f"track{k}_{part}" for k in range(N_TRACK_SLOTS) for part in ("dist", "bearing"))
 EXTRA_FIELDS: tuple[str, ...] = ("pa_dist", "pa_bearing", "target_dist", "target_bearing", "target_course",

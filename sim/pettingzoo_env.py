@@ -4,7 +4,7 @@ Agents: `pursuer_0` .. `pursuer_{n-1}` (n drawn per episode in [n_pursuers_min, 
 `possible_agents` lists every pursuer slot. A pursuer that is lost is terminated and leaves `agents`; when the
 episode ends (capture, breach, the enemy lost) every agent is terminated, and the time limit truncates them.
 
-- Observation: `Box(-inf, inf, (OBS_DIM,), float32)` (26 values, version 3), the task's observation (`sim.observe`).
+- Observation: `Box(-inf, inf, (OBS_DIM,), float32)` (26 values, version 4), the task's observation (`sim.observe`).
 - Action: `Box([-accel_max, -heading_rate_max], [accel_max, heading_rate_max], float32)`: linear acceleration m/s^2
   and heading rate rad/s (ENU, positive counter-clockwise). Out-of-range actions are clipped; NaN raises.
 - `infos[agent]` holds `outcome` (an `sim.world.Outcome` name) once the episode is over.
