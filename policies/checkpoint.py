@@ -23,6 +23,7 @@ import torch
 from sim.config import ScenarioConfig
 from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
 from sim.world import World
+from policies import scripted
 from policies.networks import Actor
 
 MAGIC = b"SWARM-CHECKPOINT 1\n"
@@ -82,10 +83,12 @@ def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
                               + "; ".join(diffs))
 
 
-def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None) -> dict:
+def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None,
+                  residual_scale: float = 0.0) -> dict:
+    """`residual_scale` > 0: the actor is a correction on the scripted pursuit (`ActorPolicy`)."""
     return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
             "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
-            "meta": meta or {}}
+            "meta": meta or {}, "residual_scale": float(residual_scale)}
 
 
 def load_actor(path: str | Path, cfg: ScenarioConfig) -> tuple[Actor, dict]:
@@ -105,16 +108,25 @@ def action_scale(cfg: ScenarioConfig) -> np.ndarray:
 
 class ActorPolicy:
     """Deterministic policy `fn(world, cfg) -> [B, A, 2]` from an actor: observe, run the actor on every agent's
-    observation, scale tanh outputs to the action limits. The caller keeps the rows of its side."""
+    observation, scale tanh outputs to the action limits. The caller keeps the rows of its side.
 
-    def __init__(self, actor: Actor, role: str = "pursuer"):
-        self.actor, self.role = actor, role
+    With `residual_scale` > 0 (pursuers only; not in the paper) the actor corrects the scripted pursuit:
+    action = clip(scripted / limits + residual_scale x actor, -1, 1) x limits, so a zero actor flies exactly the
+    scripted pursuit."""
+
+    def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0):
+        if residual_scale and role != "pursuer":
+            raise ValueError(f"residual_scale is for pursuer actors, not {role!r}")
+        self.actor, self.role, self.residual_scale = actor, role, float(residual_scale)
 
     def __call__(self, world: World, cfg: ScenarioConfig) -> np.ndarray:
         obs = observe(world, cfg)
         with torch.no_grad():
             out = self.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
-        return out * action_scale(cfg)
+        scale = action_scale(cfg)
+        if self.residual_scale:
+            out = np.clip(scripted.pursuers(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
+        return out * scale
 
 
 def load_actor_policy(path: str | Path, cfg: ScenarioConfig) -> Callable[[World, ScenarioConfig], np.ndarray]:
@@ -123,4 +135,4 @@ def load_actor_policy(path: str | Path, cfg: ScenarioConfig) -> Callable[[World,
     if actor.obs_dim != OBS_DIM or actor.action_dim != ACTION_DIM:
         raise CheckpointError(f"{path}: actor is {actor.obs_dim} -> {actor.action_dim}, "
                               f"the scenario needs {OBS_DIM} -> {ACTION_DIM}")
-    return ActorPolicy(actor, str(payload.get("role", "pursuer")))
+    return ActorPolicy(actor, str(payload.get("role", "pursuer")), float(payload.get("residual_scale", 0.0)))

@@ -68,7 +68,11 @@ class TrainConfig:
     torch_threads: int = _h(1, "torch intra-op threads (1 measured fastest on 2 shared cores)")
     init_actor: str = _h("", "not in the paper: where the TD3 actor and every individual start: '' (random), "
                              "'imitation' (behaviour cloning of the scripted pursuit first, policies.imitation, "
-                             "settings in [imitation]) or the PATH of an actor checkpoint")
+                             "settings in [imitation]), 'zero' (random layers, a zero last layer: the actor "
+                             "outputs 0, the start for `residual_scale`) or the PATH of an actor checkpoint")
+    residual_scale: float = _h(0.0, "not in the paper: > 0 makes the pursuer actor a correction on the scripted "
+                                    "pursuit, action = clip(scripted + residual_scale x actor) in tanh units; the "
+                                    "checkpoints carry it (0: the actor's action alone, as in the paper)")
     td3: TD3Config = field(default_factory=TD3Config)
     evo: EvoConfig = field(default_factory=EvoConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
@@ -87,6 +91,11 @@ class TrainConfig:
             raise ConfigError("scripted_evader_share needs evader = 'td3' (a co-trained enemy to share the worlds with)")
         if self.validation_rule not in VALIDATION_RULES:
             raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
+        if not 0.0 <= self.residual_scale <= 2.0:
+            raise ConfigError(f"residual_scale = {self.residual_scale}: must be in [0, 2]")
+        if self.residual_scale > 0 and self.init_actor == "imitation":
+            raise ConfigError("residual_scale > 0 with init_actor = 'imitation': the clone imitates the whole "
+                              "scripted action, not a correction to it; use init_actor = 'zero'")
         if self.algo != "td3" and self.evo.population_size < 2:
             raise ConfigError(f"evo.population_size = {self.evo.population_size}: {self.algo} needs at least 2")
         self.scenario_config()  # validates the overrides

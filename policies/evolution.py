@@ -63,6 +63,9 @@ def stable_mutate(flat: torch.Tensor, sens: torch.Tensor, sigma: float, generato
     return flat + torch.randn(flat.shape, generator=generator) * sigma / sens
 
 
+MAX_SCALED_STEP = 10.0   # largest weight change `scale_step` may make (weights are O(1)); beyond it the unscaled step is kept
+
+
 def scale_step(flat: torch.Tensor, mutated: torch.Tensor, states: torch.Tensor, layout: ActorLayout,
                action_rms: float) -> torch.Tensor:
     """Rescale each individual's step `mutated - flat` [K, P] so that its actions on `states` [K, N, obs_dim] move
@@ -76,6 +79,10 @@ def scale_step(flat: torch.Tensor, mutated: torch.Tensor, states: torch.Tensor, 
             rms = change.pow(2).mean(dim=(1, 2)).sqrt()
             factor = torch.where(rms > 0, action_rms / rms.clamp_min(1e-12), torch.ones_like(rms))
             step = step * factor[:, None]
+        # a child whose actions barely move (saturated tanh, or a zero last layer that the step hardly leaves)
+        # would be scaled without bound, to inf or NaN weights: it keeps its unscaled step instead
+        sane = torch.isfinite(step).all(dim=1) & (step.abs().amax(dim=1) < MAX_SCALED_STEP)
+        step = torch.where(sane[:, None], step, mutated - flat)
         return flat + step
 
 

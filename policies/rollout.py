@@ -52,6 +52,8 @@ class RolloutPlan:
                                           # trainer's `common_worlds` gives the whole population the same worlds
     scripted_evader: np.ndarray | None = None  # [B] worlds flown against the scripted enemy although `evader` is
                                                # set (`scripted_evader_share`); None: none
+    residual_scale: float = 0.0   # > 0: pursuer actors correct the scripted pursuit (`ActorPolicy`); the
+                                  # transitions keep the actor's own (noisy, clipped) output as the action
 
     @property
     def n_worlds(self) -> int:
@@ -117,7 +119,14 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
                 act[scripted_enemy, U] = (scripted.evader(env.world.index(scripted_enemy).read_only(), sc)[:, -1]
                                           / scale)
         np.clip(act, -1.0, 1.0, out=act)
-        nxt, rew, term, _, info = env.step(act.astype(np.float64) * scale)
+        flown = act
+        if plan.residual_scale:
+            flown = act.copy()          # the demonstrations' rows already hold the scripted action
+            if (~demo).any():
+                base = scripted.pursuers(env.world.index(~demo).read_only(), sc)[:, :U] / scale
+                flown[~demo, :U] = np.clip(base + plan.residual_scale * act[~demo, :U], -1.0, 1.0)
+            act[demo, :U] = 0.0         # as a correction, a demonstration's action is none
+        nxt, rew, term, _, info = env.step(flown.astype(np.float64) * scale)
         acting = info["acting"]
         b, a = np.nonzero(acting[:, :U])
         p_parts.append(_transitions(obs, act, rew, nxt, term, b, a, steps, ids))

@@ -126,7 +126,9 @@ class Trainer:
         # elite_mean_fitness: fitness summed over the generations each row has flown unchanged, and their count
         self.fit_sum, self.fit_count = np.zeros(k), np.zeros(k, np.int64)
         self.scale = ckpt.action_scale(self.scenario)
-        if cfg.init_actor not in ("", "imitation"):
+        if cfg.init_actor == "zero":
+            self.zero_last_layers()
+        elif cfg.init_actor not in ("", "imitation"):
             self.warm_start(ckpt.load_actor(cfg.init_actor, self.scenario)[0])
 
     def warm_start(self, actor: Actor) -> None:
@@ -135,6 +137,17 @@ class Trainer:
         self.pursuer.actor_target.load_state_dict(actor.state_dict())
         if self.pop.shape[0]:
             self.pop[:] = actor_to_flat(actor)[None]
+
+    def zero_last_layers(self) -> None:
+        """`init_actor = 'zero'`: every actor keeps its random layers but outputs 0 (a zero last layer), so with
+        `residual_scale` every individual starts as the scripted pursuit itself."""
+        last = self.pursuer.actor.net[-1]
+        n_last = last.weight.numel() + last.bias.numel()
+        with torch.no_grad():
+            last.weight.zero_(), last.bias.zero_()
+        self.pursuer.actor_target.load_state_dict(self.pursuer.actor.state_dict())
+        if self.pop.shape[0]:
+            self.pop[:, -n_last:] = 0.0      # flat layout: the last layer's weight, then its bias, come last
 
     def scenario_for(self, generation: int) -> ScenarioConfig:
         """The scenario of a generation: `speed_ratios`, if given, are cycled through generation by generation."""
@@ -174,7 +187,7 @@ class Trainer:
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
                            evader_noisy=self.enemy is not None, seed_group=seed_group,
-                           scripted_evader=scripted_evader)
+                           scripted_evader=scripted_evader, residual_scale=cfg.residual_scale)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -371,7 +384,8 @@ class Trainer:
         cfg = self.cfg
         ratios = tuple(dict.fromkeys(cfg.speed_ratios)) or (self.scenario.speed_ratio,)  # a repeated ratio once
         candidates = self.candidates()
-        policies = {name: ckpt.ActorPolicy(actor) for name, actor in candidates.items()}
+        policies = {name: ckpt.ActorPolicy(actor, residual_scale=cfg.residual_scale)
+                    for name, actor in candidates.items()}
         if cfg.validation_rule == "vs_scripted":
             policies["scripted"] = scripted.pursuers
         enemies = self.validation_evaders()
@@ -442,11 +456,13 @@ class Trainer:
         paths = {}
         for name, actor in self.candidates().items():
             paths[name] = ckpt.save(out / f"pursuer_{name}.pt",
-                                    ckpt.actor_payload(actor, "pursuer", self.scenario, {**meta, "candidate": name}))
+                                    ckpt.actor_payload(actor, "pursuer", self.scenario, {**meta, "candidate": name},
+                                                       self.cfg.residual_scale))
         if champion is not None:
             name, actor, scores = champion
             paths["pursuer"] = ckpt.save(out / "pursuer.pt", ckpt.actor_payload(
-                actor, "pursuer", self.scenario, {**meta, "candidate": name, "validation": scores}))
+                actor, "pursuer", self.scenario, {**meta, "candidate": name, "validation": scores},
+                self.cfg.residual_scale))
         if self.enemy is not None:
             paths["evader"] = ckpt.save(out / "evader.pt", ckpt.actor_payload(self.enemy.actor, "evader",
                                                                                 self.scenario, meta))

@@ -71,6 +71,22 @@ def test_stable_mutation_step_is_scaled_to_the_action_change():
     assert ((rms > 0.007) & (rms < 0.015)).all()             # piecewise-linear actions: near, not exact
 
 
+def test_scale_step_keeps_the_unscaled_step_when_the_actions_barely_move():
+    from policies.evolution import MAX_SCALED_STEP, scale_step
+    # a zero last layer (a residual run's start) that the step hardly leaves: the actions move by ~1e-10, and
+    # scaling the step up to the target change grew weights to hundreds (in a training run: to 1e11, then NaN)
+    pop = population(2, seed=5)
+    w_last, b_last = LAYOUT.slices()[-1]
+    pop[:, w_last] = 0.0
+    pop[:, b_last] = 0.0
+    step = 1e-3 * torch.randn(pop.shape, generator=torch.Generator().manual_seed(1))
+    step[:, w_last] *= 1e-5
+    step[:, b_last] = 0.0
+    mutated = scale_step(pop, pop + step, torch.randn(2, 64, 4), LAYOUT, 0.05)
+    assert torch.isfinite(mutated).all() and (mutated - pop).abs().max() < MAX_SCALED_STEP
+    assert torch.allclose(mutated, pop + step)
+
+
 def test_crossover_takes_each_neuron_from_one_parent():
     a, b = population(2)
     child = crossover(a, b, LAYOUT, torch.Generator().manual_seed(0))

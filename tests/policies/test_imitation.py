@@ -15,7 +15,7 @@ from sim.config import ScenarioConfig
 from sim.observe import ACTION_DIM, OBS_DIM
 
 SCENARIO = ScenarioConfig(time_limit_s=30.0, n_pursuers_min=3, n_pursuers_max=3, n_nfz=2)
-TINY = ImitationConfig(rounds=2, worlds_per_ratio=2, speed_ratios=(1.4, 4.0), epochs=4, batch_size=256)
+TINY = ImitationConfig(rounds=2, worlds_per_ratio=8, speed_ratios=(1.4, 4.0), epochs=4, batch_size=256)
 
 
 def _mse(actor: Actor, x: np.ndarray, y: np.ndarray) -> float:

@@ -182,3 +182,62 @@ def test_validation_flies_against_both_enemies_with_a_scripted_share():
     from sim.config import ConfigError
     with pytest.raises(ConfigError, match="scripted_evader_share"):
         tiny(evader="scripted", scripted_evader_share=0.5)
+
+
+def test_a_zero_residual_actor_flies_the_scripted_pursuit():
+    from policies import scripted
+    from sim.config import ScenarioConfig
+    from sim.evaluate import episode_worlds
+    trainer = Trainer(tiny(evader="scripted", init_actor="zero", residual_scale=0.5))
+    cfg = ScenarioConfig(n_pursuers_max=3, n_pursuers_min=2)
+    world = episode_worlds(cfg, 1000, 0, 6)
+    U = world.n_pursuer_slots
+    for actor in [trainer.pursuer.actor, *trainer.candidates().values()]:
+        residual = ckpt.ActorPolicy(actor, residual_scale=0.5)(world, cfg)[:, :U]
+        assert np.allclose(residual, scripted.pursuers(world, cfg)[:, :U])
+    # every individual outputs 0, but keeps its own random hidden layers
+    assert not torch.equal(trainer.pop[0], trainer.pop[1])
+    # a non-zero correction moves the action, clipped to the limits
+    actor = trainer.candidates()["elite"]
+    with torch.no_grad():
+        actor.net[-1].bias.fill_(10.0)                       # tanh -> 1: +0.5 of the range on both actions
+    moved = ckpt.ActorPolicy(actor, residual_scale=0.5)(world, cfg)[:, :U] / ckpt.action_scale(cfg)
+    base = scripted.pursuers(world, cfg)[:, :U] / ckpt.action_scale(cfg)
+    assert np.allclose(moved, np.clip(base + 0.5, -1.0, 1.0))
+
+
+def test_residual_checkpoints_carry_their_scale(tmp_path):
+    cfg = tiny(evader="scripted", init_actor="zero", residual_scale=0.5, episodes=3)
+    train(cfg, tmp_path / "run", log=lambda s: None)
+    policy = ckpt.load_actor_policy(tmp_path / "run" / "pursuer.pt", cfg.scenario_config())
+    assert policy.residual_scale == 0.5
+    # a plain checkpoint (and every one written before the option) loads as a plain policy
+    train(tiny(evader="scripted", episodes=3), tmp_path / "plain", log=lambda s: None)
+    assert ckpt.load_actor_policy(tmp_path / "plain" / "pursuer.pt", cfg.scenario_config()).residual_scale == 0.0
+
+
+def test_residual_transitions_keep_the_actor_output_and_demos_none():
+    from policies.rollout import fly
+    trainer = Trainer(tiny(evader="scripted", init_actor="zero", residual_scale=0.5, demo_worlds=1))
+    plan = trainer.rollout_plan()
+    part = fly(plan, np.arange(plan.n_worlds))
+    group = plan.group[part["world"]]
+    noisy = group == plan.noisy_group
+    # zero actors: the stored action (the correction) is 0 everywhere but the TD3 actor's exploration noise, and
+    # 0 in the demonstrations (which fly the scripted action itself)
+    assert noisy.any() and (group == plan.n_groups).any()
+    assert np.all(part["act"][~noisy] == 0.0)
+    assert np.abs(part["act"][noisy]).max() > 0
+    # without the option a demonstration stores the scripted action itself
+    plain = Trainer(tiny(evader="scripted", demo_worlds=1))
+    plain_plan = plain.rollout_plan()
+    plain_part = fly(plain_plan, np.arange(plain_plan.n_worlds))
+    assert np.abs(plain_part["act"][plain_plan.group[plain_part["world"]] == plain_plan.n_groups]).max() > 0
+
+
+def test_residual_config_errors():
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="residual_scale"):
+        tiny(residual_scale=3.0)
+    with pytest.raises(ConfigError, match="init_actor = 'zero'"):
+        tiny(residual_scale=0.5, init_actor="imitation")
