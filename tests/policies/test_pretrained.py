@@ -14,7 +14,7 @@ from sim.observe import OBS_DIM
 PRETRAINED = Path(__file__).resolve().parents[2] / "policies" / "pretrained"
 
 
-@pytest.mark.parametrize("name", ["gm_td3_pursuer.pt", "imitation_pursuer.pt"])
+@pytest.mark.parametrize("name", ["gm_td3_pursuer.pt", "imitation_pursuer.pt", "residual_pursuer.pt"])
 def test_committed_pursuer_loads_and_flies(name):
     cfg = ScenarioConfig(time_limit_s=20.0)
     policy = ckpt.load_actor_policy(PRETRAINED / name, cfg)   # refuses another observation spec
@@ -32,8 +32,23 @@ def test_committed_cotrained_enemy_loads_and_flies():
     assert report.episodes == 8
 
 
-@pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml"])
+@pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml", "residual.toml",
+                                  "residual_comparison.toml"])
 def test_committed_training_configs_load(name):
     from policies.config import TrainConfig
     cfg = TrainConfig.load(PRETRAINED / name)
     assert cfg.algo == "gm-td3" and cfg.td3.reward_scale == 0.02
+    assert (cfg.residual_scale > 0) == name.startswith("residual")
+
+
+def test_committed_residual_pursuer_is_a_correction_on_the_scripted_pursuit():
+    cfg = ScenarioConfig(time_limit_s=20.0)
+    policy = ckpt.load_actor_policy(PRETRAINED / "residual_pursuer.pt", cfg)
+    assert policy.residual_scale == 0.25
+    from sim.evaluate import episode_worlds
+    world = episode_worlds(cfg, 1000, 0, 16)
+    U = world.n_pursuer_slots
+    scale = ckpt.action_scale(cfg)
+    # within 0.25 (tanh units) of the scripted action wherever that is not clipped at a limit
+    gap = np.abs(policy(world, cfg)[:, :U] / scale - scripted.pursuers(world, cfg)[:, :U] / scale)
+    assert gap.max() <= 0.25 + 1e-9 and gap.max() > 0
