@@ -19,15 +19,15 @@
 
 `pursuers` (the scripted pursuit): a guard ring with short-range interception.
 - Guard (`sim.guard`): posts on a circle around the PA, PA radius + (enemy distance - PA radius) x 0.5 / speed ratio, clipped
-  to 3..25 m outside the PA edge, spread evenly over an arc of 1.2 x speed ratio rad centred on the enemy's bearing
-  from the PA (a full even ring at high ratios). Posts are matched to pursuers by the cyclic rotation of their
-  angular order around the PA with the least squared angle error, so neighbours never cross.
+  to 3..25 m outside the PA edge, 0.37 x speed ratio rad apart (at most 1.05 rad; a full even ring when the team
+  would wrap), one post always on the enemy's bearing from the PA. Posts are matched to pursuers by the cyclic
+  rotation of their angular order around the PA with the least squared angle error, so neighbours never cross.
 - Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, else its straight
   line to the PA) within 6 s goes for the earliest such point, at most half the team at once (the earliest); a
   pursuer within 25 m leads the enemy directly. The rest hold the ring, so a feint opens no gap.
 - Safety: heading bent round NFZs (never into one within 9 m of its edge, minimum speed when its current heading
   points into one), kept inside the battlefield, and pushed apart from teammates within 16 m.
-Tuned on seeds 7 and 11 (seeds 1000-1999 are held out for the reported figures).
+Tuned on seeds 7 and 11, the guard spacing on seed 3000 (seeds 1000-1999 are held out for the reported figures).
 """
 
 from __future__ import annotations
