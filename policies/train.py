@@ -142,12 +142,13 @@ class Trainer:
         """`init_actor = 'zero'`: every actor keeps its random layers but outputs 0 (a zero last layer), so with
         `residual_scale` every individual starts as the scripted pursuit itself."""
         last = self.pursuer.actor.net[-1]
-        n_last = last.weight.numel() + last.bias.numel()
         with torch.no_grad():
-            last.weight.zero_(), last.bias.zero_()
+            last.weight.zero_()
+            last.bias.zero_()
         self.pursuer.actor_target.load_state_dict(self.pursuer.actor.state_dict())
-        if self.pop.shape[0]:
-            self.pop[:, -n_last:] = 0.0      # flat layout: the last layer's weight, then its bias, come last
+        weight, bias = self.layout.slices()[-1]
+        self.pop[:, weight] = 0.0
+        self.pop[:, bias] = 0.0
 
     def scenario_for(self, generation: int) -> ScenarioConfig:
         """The scenario of a generation: `speed_ratios`, if given, are cycled through generation by generation."""
