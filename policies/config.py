@@ -53,10 +53,10 @@ class TrainConfig:
     elite_mean_fitness: bool = _h(True, "not in the paper: an elite carried over unchanged is ranked by the mean fitness "
                                         "of all the generations it has flown, not the latest alone (a lucky draw does "
                                         "not keep a worse actor on top)")
-    scripted_evader_share: float = _h(0.0, "not in the paper: with evader = td3, the share of every group's episodes "
-                                           "flown against the scripted enemy instead, so the pursuers learn against "
-                                           "both (the co-trained enemy learns from its own episodes); validation then "
-                                           "flies against both")
+    scripted_evader_share: float = _h(0.0, "not in the paper: with evader = td3 or a frozen enemy PATH, the share of "
+                                           "every group's episodes flown against the scripted enemy instead, so the "
+                                           "pursuers learn against both (a co-trained enemy learns from its own "
+                                           "episodes); validation then flies against both")
     validation_episodes: int = _h(200, "episodes (validation seed) per speed ratio that choose the shipped actor among the "
                                        "TD3 actor and the population's best `validation_candidates`; with `speed_ratios` "
                                        "every ratio is validated and the mean capture rate decides")
@@ -87,8 +87,9 @@ class TrainConfig:
                 raise ConfigError(f"{name} = {getattr(self, name)}: must be at least 1")
         if not 0.0 <= self.scripted_evader_share <= 1.0:
             raise ConfigError(f"scripted_evader_share = {self.scripted_evader_share}: must be in [0, 1]")
-        if self.scripted_evader_share > 0 and self.evader != "td3":
-            raise ConfigError("scripted_evader_share needs evader = 'td3' (a co-trained enemy to share the worlds with)")
+        if self.scripted_evader_share > 0 and self.evader == "scripted":
+            raise ConfigError("scripted_evader_share needs evader = 'td3' or the PATH of a frozen enemy (an enemy to "
+                              "share the worlds with; evader = 'scripted' flies every world against the scripted one)")
         if self.validation_rule not in VALIDATION_RULES:
             raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
         if not 0.0 <= self.residual_scale <= 2.0:

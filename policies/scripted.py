@@ -23,11 +23,15 @@
   would wrap), one post always on the enemy's bearing from the PA. Posts are matched to pursuers by the cyclic
   rotation of their angular order around the PA with the least squared angle error, so neighbours never cross.
 - Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, else its straight
-  line to the PA) within 6 s goes for the earliest such point, at most half the team at once (the earliest); a
-  pursuer within 25 m leads the enemy directly. The rest hold the ring, so a feint opens no gap.
+  line to the PA) within 6.5 s / speed ratio goes for the earliest such point, at most half the team at once (the
+  earliest); a pursuer within 20 m leads the enemy directly. The rest hold the ring, so a feint opens no gap. The
+  window shrinks with the ratio because a faster enemy turns a longer chase into an open gap: with a fixed 6 s
+  window the scripted pursuit captured 19% / 22% with 3 / 4 pursuers at ratio 3 (seed 3000), with 6.5 s / ratio
+  and 20 m 97% / 99% (docs/RESULTS.md, "Scripted pursuit").
 - Safety: heading bent round NFZs (never into one within 9 m of its edge, minimum speed when its current heading
   points into one), kept inside the battlefield, and pushed apart from teammates within 16 m.
-Tuned on seeds 7 and 11, the guard spacing on seed 3000 (seeds 1000-1999 are held out for the reported figures).
+Tuned on seeds 7 and 11, the guard spacing and the intercept window on seed 3000 (seeds 1000-1999 are held out for
+the reported figures).
 """
 
 from __future__ import annotations
@@ -295,7 +299,8 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     icpt_t = np.where(use_v, ip_t[:, 0], ip_t[:, 1])
     can_any = can.any(axis=1)
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)                             # [B, U]
-    engage = can_any & (icpt_t < _P["engage_s"]) | (dist < _P["close_m"])
+    engage_s = _P["engage_s_x_ratio"] * v_p / v_e                                    # shorter for a faster enemy
+    engage = can_any & (icpt_t < engage_s) | (dist < _P["close_m"])
     # at most `max_engage` pursuers leave their posts: the ones with the earliest intercept
     order = np.argsort(np.where(engage, icpt_t + dist * 1e-3, np.inf), axis=1, kind="stable")
     erank = np.argsort(order, axis=1, kind="stable")
@@ -325,4 +330,4 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 _P = dict(horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
-          engage_s=6.0, close_m=25.0, engage_frac=0.5, mate_m=16.0, mate_w=3.0)
+          engage_s_x_ratio=6.5, close_m=20.0, engage_frac=0.5, mate_m=16.0, mate_w=3.0)

@@ -90,6 +90,14 @@ def test_pursuit_defends_against_the_scripted_enemy():
     assert (out["outcome"] != Outcome.BREACHED).mean() >= 0.7
 
 
+def test_pursuit_holds_the_ring_against_a_three_times_faster_enemy():
+    """The intercept window shrinks with the speed ratio: with the fixed 6 s window the enemy broke through at
+    ratio 3 in about half the episodes (44% captured on the held-out seeds), with 6.5 s / ratio in about 2%."""
+    cfg = ScenarioConfig(speed_ratio=3.0)
+    out = run_episodes(cfg, pursuers, evader, 40, 24)
+    assert (out["outcome"] == Outcome.CAPTURED).mean() >= 0.8
+
+
 def test_batched_actions_equal_one_world_at_a_time():
     """Each world's actions depend on that world alone: a batch gives what its worlds give one by one."""
     cfg = ScenarioConfig()

@@ -184,6 +184,26 @@ def test_validation_flies_against_both_enemies_with_a_scripted_share():
         tiny(evader="scripted", scripted_evader_share=0.5)
 
 
+def test_a_frozen_enemy_shares_the_worlds_with_the_scripted_one(tmp_path):
+    import dataclasses
+    from policies.rollout import fly
+    enemy = tmp_path / "enemy.pt"
+    ckpt.save(enemy, ckpt.actor_payload(Trainer(tiny(evader="td3")).enemy.actor, "evader", tiny().scenario_config()))
+    trainer = Trainer(tiny(evader=str(enemy), scripted_evader_share=0.5, worlds_per_individual=4, td3_worlds=2))
+    plan = trainer.rollout_plan()
+    assert plan.scripted_evader is not None and plan.scripted_evader.any() and not plan.scripted_evader.all()
+    mixed = fly(plan, np.arange(plan.n_worlds))
+    scripted_only = fly(dataclasses.replace(plan, evader=None), np.arange(plan.n_worlds))
+    frozen_only = fly(dataclasses.replace(plan, scripted_evader=None), np.arange(plan.n_worlds))
+    pop = plan.group < plan.n_groups - 1                 # population worlds (no exploration noise)
+    mask = plan.scripted_evader
+    assert np.array_equal(mixed["ret"][pop & mask], scripted_only["ret"][pop & mask])
+    assert np.array_equal(mixed["ret"][pop & ~mask], frozen_only["ret"][pop & ~mask])
+    assert not np.array_equal(mixed["ret"][pop], frozen_only["ret"][pop])
+    assert set(trainer.validation_evaders()) == {"frozen enemy ", "scripted enemy "}
+    assert set(Trainer(tiny(evader=str(enemy))).validation_evaders()) == {""}
+
+
 def test_a_zero_residual_actor_flies_the_scripted_pursuit():
     from policies import scripted
     from sim.config import ScenarioConfig
