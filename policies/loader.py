@@ -4,7 +4,9 @@ Specs:
 - `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
 - `module:function`: any importable callable `fn(world, cfg) -> [B, A, 2]`;
 - a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
-- `pretrained`: the shipped checkpoint for that side under `policies/pretrained/`.
+- `pretrained`: the shipped checkpoint for that side under `policies/pretrained/` (`PRETRAINED`): for the pursuers
+  the residual GM-TD3 policy (level with the scripted pursuit on paired held-out episodes at every speed ratio,
+  docs/RESULTS.md, Learning); no enemy is shipped as a default (the scripted enemy is the reference).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from sim.config import ScenarioConfig
 from sim.policy import Policy
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-PRETRAINED = {"pursuers": PRETRAINED_DIR / "pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
+PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
 SIDES = ("pursuers", "evader")
 
 
