@@ -133,6 +133,20 @@ def summarise(cfg: ScenarioConfig, results: dict[str, np.ndarray], seed: int) ->
     return EvalReport(episodes=len(outcome), seed=seed, by_team_size=by_size, config=cfg.to_dict(), **everything)
 
 
+def paired_capture(captured_a: np.ndarray, captured_b: np.ndarray) -> dict:
+    """Two pursuits flown on the same episodes: how often both, only one or neither captured, and the exact
+    two-sided McNemar p-value (binomial test on the episodes where exactly one captured). Paired counts tell two
+    close policies apart on far fewer episodes than two independent Wilson intervals."""
+    a, b = np.asarray(captured_a, bool), np.asarray(captured_b, bool)
+    if a.shape != b.shape:
+        raise ValueError(f"paired outcomes need the same episodes: {a.shape} vs {b.shape}")
+    only_a, only_b = int((a & ~b).sum()), int((~a & b).sum())
+    n, k = only_a + only_b, min(only_a, only_b)
+    p = min(1.0, 2 * sum(math.comb(n, i) for i in range(k + 1)) / 2 ** n) if n else 1.0
+    return {"episodes": int(a.size), "both": int((a & b).sum()), "only_a": only_a, "only_b": only_b,
+            "neither": int((~a & ~b).sum()), "mcnemar_p": float(p)}
+
+
 def evaluate(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
              n_pursuers: int | None = None, batch_size: int = 500,
              progress: Callable[[int], None] | None = None) -> EvalReport:

@@ -34,6 +34,20 @@ def test_eval_json_reports_rates_with_intervals():
     assert total == 6
 
 
+def test_eval_paired_with_a_baseline_counts_the_same_episodes():
+    body = json.loads(swarm("eval", "--pursuers", "scripted", "--paired-with", "policies.scripted:evader",
+                            "--episodes", "6", "--json", "--no-log").stdout)
+    paired = body["paired"]                  # policies.scripted:evader leaves the pursuers' actions at zero
+    assert paired["baseline"] == "policies.scripted:evader"
+    assert paired["both"] + paired["only_pursuers"] == body["success"]["count"]
+    assert paired["both"] + paired["only_baseline"] == paired["baseline_success"]["count"]
+    assert sum(paired[k] for k in ("both", "only_pursuers", "only_baseline", "neither")) == 6
+    assert 0.0 < paired["mcnemar_p"] <= 1.0
+    same = json.loads(swarm("eval", "--pursuers", "scripted", "--paired-with", "scripted", "--episodes", "3",
+                            "--json", "--no-log").stdout)["paired"]
+    assert same["only_pursuers"] == same["only_baseline"] == 0 and same["mcnemar_p"] == 1.0
+
+
 def test_eval_is_the_same_whatever_the_batch_size():
     a = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "4", "--json", "--no-log").stdout)
     b = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "1", "--json", "--no-log").stdout)

@@ -27,6 +27,9 @@ def register(subparsers) -> None:
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
     p.add_argument("--batch", type=int, default=500,
                    help="episodes flown at once (with --ray: each batch is one worker's task)")
+    p.add_argument("--paired-with", metavar="SPEC",
+                   help="also fly this pursuit policy on the same episodes and report how often only one of the "
+                        "two captured, with the exact McNemar p-value (e.g. --paired-with scripted)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.add_argument("--out", metavar="DIR", help="run folder for report.json and run.mcap (default runs/eval-<time>)")
     p.add_argument("--no-log", action="store_true", help="write no run folder")
@@ -39,7 +42,8 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from policies.loader import default_spec
-    from sim.evaluate import run_episodes, summarise
+    from sim.evaluate import paired_capture, run_episodes, summarise
+    from sim.world import Outcome
     from swarm.cli import UserError
 
     if args.episodes < 1:
@@ -49,6 +53,7 @@ def run(args: argparse.Namespace) -> int:
     cfg = scenario_from_args(args)
     pursuer_spec = args.pursuers or default_spec("pursuers")
     pursuers = load_policy_arg(pursuer_spec, cfg, "pursuers")
+    baseline = load_policy_arg(args.paired_with, cfg, "pursuers") if args.paired_with else None
     evader = load_policy_arg(args.evader, cfg, "evader")
     pool = open_pool(args)
     episodes = pool.run_episodes if pool is not None else run_episodes
@@ -60,12 +65,23 @@ def run(args: argparse.Namespace) -> int:
         with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
             results = episodes(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
                                progress=bar.update)
+        if baseline is not None:
+            with tqdm(total=args.episodes, desc=f"episodes ({args.paired_with})", unit="ep", disable=args.json,
+                      leave=False) as bar:
+                base = episodes(cfg, baseline, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
+                                progress=bar.update)
     finally:
         if pool is not None:
             pool.close()
     report = summarise(cfg, results, args.seed)
     body = report.to_dict()
     body["pursuers"], body["evader"] = pursuer_spec, args.evader
+    if baseline is not None:
+        paired = paired_capture(results["outcome"] == Outcome.CAPTURED, base["outcome"] == Outcome.CAPTURED)
+        body["paired"] = {"baseline": args.paired_with, "both": paired["both"],
+                          "only_pursuers": paired["only_a"], "only_baseline": paired["only_b"],
+                          "neither": paired["neither"], "mcnemar_p": paired["mcnemar_p"],
+                          "baseline_success": summarise(cfg, base, args.seed).to_dict()["success"]}
     if not args.no_log:
         folder = _write(args, cfg, body, pursuer_spec)
         if not args.json:
@@ -88,6 +104,12 @@ def run(args: argparse.Namespace) -> int:
         s, d = r["success"], r["defended"]
         print(f"                 {size}  {100 * s['rate']:5.1f}% [{100 * s['ci95'][0]:5.1f}, {100 * s['ci95'][1]:5.1f}]"
               f"  {100 * d['rate']:5.1f}% ({r['episodes']} ep)")
+    if baseline is not None:
+        pr = body["paired"]
+        b = pr["baseline_success"]
+        print(f"  paired with {args.paired_with} on the same episodes: it captured {b['count']}/{b['episodes']}; "
+              f"only {pursuer_spec} {pr['only_pursuers']}, only {args.paired_with} {pr['only_baseline']}, both "
+              f"{pr['both']}, neither {pr['neither']}; exact McNemar p = {pr['mcnemar_p']:.3f}")
     return 0
 
 
