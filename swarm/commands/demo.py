@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory)
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
     print(f"swarm demo: SITL serving {len(urls)} pursuer(s) as ArduPilot vehicles (lockstep), seed {args.seed}; "
-          f"bridge flying pursuers={spec} with {args.mode} setpoints")
+          f"bridge flying pursuers={spec}{_shipped_name(spec)} with {args.mode} setpoints")
     options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True)
     status = "failed"
     try:
@@ -87,3 +87,9 @@ def run(args: argparse.Namespace) -> int:
         rrd = args.rrd or folder / "run.rrd"
         print(f"rerun:   {rrd}   (view with: swarm view {rrd})")
     return 0
+
+
+def _shipped_name(spec: str) -> str:
+    """' (residual_pursuer.pt)' for the spec 'pretrained': which shipped file that is."""
+    from policies.loader import PRETRAINED
+    return f" ({PRETRAINED['pursuers'].name})" if spec == "pretrained" else ""

@@ -52,3 +52,12 @@ def test_committed_residual_pursuer_is_a_correction_on_the_scripted_pursuit():
     # within 0.25 (tanh units) of the scripted action wherever that is not clipped at a limit
     gap = np.abs(policy(world, cfg)[:, :U] / scale - scripted.pursuers(world, cfg)[:, :U] / scale)
     assert gap.max() <= 0.25 + 1e-9 and gap.max() > 0
+
+
+def test_the_default_pursuit_policy_is_the_committed_residual_one():
+    from policies.loader import PRETRAINED as SHIPPED, default_spec, load_policy
+    assert SHIPPED["pursuers"] == PRETRAINED / "residual_pursuer.pt"
+    assert default_spec("pursuers") == "pretrained"
+    assert default_spec("evader") == "scripted"           # no enemy is shipped as a default
+    policy = load_policy(default_spec("pursuers"), ScenarioConfig(), "pursuers")
+    assert policy.residual_scale == 0.25 and policy.role == "pursuer"
