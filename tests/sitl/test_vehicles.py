@@ -189,15 +189,17 @@ def test_bad_input_counted_state_unchanged(serve):
 
 
 def test_px4_offboard_sequence(serve):
-    sitl = serve(speedup=10, flavor=Flavor.PX4)
+    # speedup 2: the rule's 0.5 s simulated gap is 250 ms of wall time, so a loaded machine (a slow send, a late
+    # command) does not break the stream; at speedup 10 it was 50 ms and failed under load
+    sitl = serve(speedup=2, flavor=Flavor.PX4)
     c = connect(sitl)
     assert c.recv("HEARTBEAT").autopilot == M.MAV_AUTOPILOT_PX4
     offboard = lambda: c.command(M.MAV_CMD_DO_SET_MODE, 1, 6, 0)          # noqa: E731
     assert offboard() == M.MAV_RESULT_DENIED                               # no setpoint stream yet
     c.arm()
-    for _ in range(25):                                                   # 10 Hz wall = 100 Hz sim, 2.5 s sim
+    for _ in range(40):                                                   # 50 Hz wall = 25 Hz sim, 1.6 s sim
         c.velocity_yaw(1, 1.0, 0.0, 0.0)
-        time.sleep(0.01)
+        time.sleep(0.02)
     assert offboard() == M.MAV_RESULT_ACCEPTED
     hb = c.recv("HEARTBEAT", lambda m: m.custom_mode == 6 << 16)
     assert hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
