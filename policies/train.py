@@ -179,7 +179,7 @@ class Trainer:
         actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
         seed_group = np.where(group < self.pop.shape[0], 0, group) if cfg.common_worlds else None
         scripted_evader = None
-        if self.frozen_evader is not scripted.evader and cfg.scripted_evader_share > 0:  # first share of each group
+        if cfg.scripted_evader_share > 0:  # the first share of each group's worlds (config: evader is not scripted)
             scripted_evader = episode - first < np.repeat([round(cfg.scripted_evader_share * n) for n in sizes],
                                                           sizes)
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
@@ -370,13 +370,10 @@ class Trainer:
     def validation_evaders(self) -> dict[str, Callable]:
         """The enemies the validation flies against: the frozen one, or the co-trained one (and the scripted one
         too with `scripted_evader_share`)."""
-        if self.enemy is None and (self.frozen_evader is scripted.evader or self.cfg.scripted_evader_share == 0):
-            return {"": self.frozen_evader}
-        out = {"": self.frozen_evader if self.enemy is None else ckpt.ActorPolicy(self.enemy.actor, "evader")}
-        if self.cfg.scripted_evader_share > 0:
-            out = {("td3 enemy " if self.enemy is not None else "frozen enemy "): out[""],
-                   "scripted enemy ": scripted.evader}
-        return out
+        enemy = self.frozen_evader if self.enemy is None else ckpt.ActorPolicy(self.enemy.actor, "evader")
+        if self.cfg.scripted_evader_share == 0:    # (the config refuses a share with evader = 'scripted')
+            return {"": enemy}
+        return {("td3 enemy " if self.enemy is not None else "frozen enemy "): enemy, "scripted enemy ": scripted.evader}
 
     def choose_champion(self) -> tuple[str, Actor, dict]:
         """The candidate with the best capture rate on validation episodes (seed `validation_seed`), at every one

@@ -42,7 +42,9 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from policies.loader import default_spec
-    from sim.evaluate import paired_capture, run_episodes, summarise
+    from dataclasses import asdict
+
+    from sim.evaluate import Rate, paired_capture, run_episodes, summarise
     from sim.world import Outcome
     from swarm.cli import UserError
 
@@ -81,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
         body["paired"] = {"baseline": args.paired_with, "both": paired["both"],
                           "only_pursuers": paired["only_a"], "only_baseline": paired["only_b"],
                           "neither": paired["neither"], "mcnemar_p": paired["mcnemar_p"],
-                          "baseline_success": summarise(cfg, base, args.seed).to_dict()["success"]}
+                          "baseline_success": asdict(Rate.of(paired["both"] + paired["only_b"], paired["episodes"]))}
     if not args.no_log:
         folder = _write(args, cfg, body, pursuer_spec)
         if not args.json:
