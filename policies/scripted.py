@@ -19,7 +19,7 @@
 
 `pursuers` (the scripted pursuit): a guard ring with short-range interception.
 - Guard (`sim.guard`): posts on a circle around the PA, PA radius + (enemy distance - PA radius) x 0.5 / speed ratio, clipped
-  to 3..25 m outside the PA edge, 0.37 x speed ratio rad apart (at most 1.05 rad; a full even ring when the team
+  to 3..25 m outside the PA edge, 0.37 x speed ratio rad apart (at most 0.6 rad; a full even ring when the team
   would wrap), one post always on the enemy's bearing from the PA. Posts are matched to pursuers by the cyclic
   rotation of their angular order around the PA with the least squared angle error, so neighbours never cross.
 - Intercept: a pursuer that can reach a point of the enemy's predicted path (its velocity ray, else its straight

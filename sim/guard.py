@@ -14,6 +14,13 @@ shrank, and the scripted pursuit's capture rate swung with the team size (at rat
 3 / 4 / 5 / 6 pursuers). The spacing was chosen on seed 3000 (60-120 episodes per team size and ratio; the
 reported figures use the held-out seeds 1000+, docs/RESULTS.md).
 
+Why the spacing is capped at 0.6 rad (it was 1.05): a fast enemy that attacks early (the co-trained one) went
+between two posts 1.05 rad apart (33 m of arc on a ring 3 m outside the PA edge, less two 10 m capture discs): at
+ratio 4 it breached in 14.7% of the episodes on seed 3000, with the cap at 0.6 rad in 2.0% (0.5: 1.0%, 0.8:
+8.7%), while the capture rate against the scripted enemy did not drop (96.5% -> 97.5% over ratios 1.4-4). The
+denser arc leaves more of the circle open behind the team; the scripted enemy, which seeks the widest gap, did not
+turn that into breaches in those runs.
+
 Used by the scripted pursuit (`policies.scripted.pursuers`) and, as a hint, by the observation (`sim.observe`,
 fields `post_dist` / `post_bearing`), so a learned policy and the scripted one plan from the same formation.
 """
@@ -32,7 +39,7 @@ RING_FRAC = 0.5
 RING_MIN_M = 3.0
 RING_MAX_M = 25.0
 POST_SPACING_PER_RATIO_RAD = 0.37
-POST_SPACING_MAX_RAD = 1.05
+POST_SPACING_MAX_RAD = 0.6
 
 
 def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:

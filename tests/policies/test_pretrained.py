@@ -41,17 +41,25 @@ def test_committed_training_configs_load(name):
     assert (cfg.residual_scale > 0) == name.startswith("residual")
 
 
+def _committed_residual_scale() -> float:
+    """The scale in the config that trains the committed residual checkpoint (the two must agree)."""
+    from policies.config import TrainConfig
+    scale = TrainConfig.load(PRETRAINED / "residual.toml").residual_scale
+    assert 0 < scale < 1
+    return scale
+
+
 def test_committed_residual_pursuer_is_a_correction_on_the_scripted_pursuit():
     cfg = ScenarioConfig(time_limit_s=20.0)
     policy = ckpt.load_actor_policy(PRETRAINED / "residual_pursuer.pt", cfg)
-    assert policy.residual_scale == 0.25
+    assert policy.residual_scale == _committed_residual_scale()
     from sim.evaluate import episode_worlds
     world = episode_worlds(cfg, 1000, 0, 16)
     U = world.n_pursuer_slots
     scale = ckpt.action_scale(cfg)
-    # within 0.25 (tanh units) of the scripted action wherever that is not clipped at a limit
+    # within the residual scale (tanh units) of the scripted action wherever that is not clipped at a limit
     gap = np.abs(policy(world, cfg)[:, :U] / scale - scripted.pursuers(world, cfg)[:, :U] / scale)
-    assert gap.max() <= 0.25 + 1e-9 and gap.max() > 0
+    assert gap.max() <= policy.residual_scale + 1e-9 and gap.max() > 0
 
 
 def test_the_default_pursuit_policy_is_the_committed_residual_one():
@@ -60,4 +68,4 @@ def test_the_default_pursuit_policy_is_the_committed_residual_one():
     assert default_spec("pursuers") == "pretrained"
     assert default_spec("evader") == "scripted"           # no enemy is shipped as a default
     policy = load_policy(default_spec("pursuers"), ScenarioConfig(), "pursuers")
-    assert policy.residual_scale == 0.25 and policy.role == "pursuer"
+    assert policy.residual_scale == _committed_residual_scale() and policy.role == "pursuer"

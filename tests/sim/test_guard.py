@@ -41,15 +41,18 @@ def test_one_post_on_the_enemy_line_and_even_spacing(n_pursuers, ratio):
 
 
 def test_even_team_is_shifted_half_a_spacing_counter_clockwise():
-    _, _, bearing = _posts(4, 2.0)
-    spacing = guard.POST_SPACING_PER_RATIO_RAD * 2.0
+    _, _, bearing = _posts(4, 1.4)
+    spacing = guard.POST_SPACING_PER_RATIO_RAD * 1.4
+    assert spacing < guard.POST_SPACING_MAX_RAD                  # the ratio sets the spacing here, not the cap
     assert np.allclose(bearing, spacing * np.array([-1.0, 0.0, 1.0, 2.0]))
 
 
 def test_full_ring_when_the_spacing_would_overlap():
     cfg = ScenarioConfig(speed_ratio=4.0)
-    # at ratio 4, 5 posts 1.05 rad apart span 4.2 rad; 6 would need 6.3 rad > 2 pi, so they form an even ring
-    posts, _ = guard._post_tables(cfg, 6)                   # [team size, rotation, rank]
-    assert np.allclose(np.diff(np.sort(posts[5, 0, :5])), guard.POST_SPACING_MAX_RAD)
-    six = np.sort(posts[6, 0])
-    assert np.allclose(np.diff(six), 2 * math.pi / 6) and six[-1] - six[0] < 2 * math.pi
+    # at ratio 4 the spacing is the cap, 0.6 rad: 10 posts span 5.4 rad, 11 would need 6.6 rad > 2 pi, so 11 form an
+    # even ring (no team of 3-6 gets there; a config with more pursuer slots does)
+    assert guard.POST_SPACING_MAX_RAD * 10 < 2 * math.pi < guard.POST_SPACING_MAX_RAD * 11
+    posts, _ = guard._post_tables(cfg, 11)                  # [team size, rotation, rank]
+    assert np.allclose(np.diff(np.sort(posts[10, 0, :10])), guard.POST_SPACING_MAX_RAD)
+    eleven = np.sort(posts[11, 0])
+    assert np.allclose(np.diff(eleven), 2 * math.pi / 11) and eleven[-1] - eleven[0] < 2 * math.pi
