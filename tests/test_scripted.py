@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -93,7 +91,7 @@ def test_pursuit_defends_against_the_scripted_enemy():
 
 def test_pursuit_holds_the_ring_against_a_three_times_faster_enemy():
     """The intercept window shrinks with the speed ratio: with the fixed 6 s window the enemy broke through at
-    ratio 3 in about half the episodes (44% captured on the held-out seeds), with 6.5 s / ratio in about 2%."""
+    ratio 3 in about half the episodes (44% captured on the held-out seeds), with 6.5 s / ratio about 97% are captured."""
     cfg = ScenarioConfig(speed_ratio=3.0)
     out = run_episodes(cfg, pursuers, evader, 40, 24)
     assert (out["outcome"] == Outcome.CAPTURED).mean() >= 0.8
@@ -102,11 +100,10 @@ def test_pursuit_holds_the_ring_against_a_three_times_faster_enemy():
 def test_dense_guard_arc_stops_the_early_attacker_at_ratio_4():
     """The co-trained enemy attacks early and goes between guard posts: with the spacing capped at 1.05 rad it
     breached in 13% of these episodes (seed 4000, ratio 4), with the cap at 0.6 rad in 2.5%."""
-    from policies.loader import load_policy
+    from policies.loader import PRETRAINED_DIR, load_policy
 
     cfg = ScenarioConfig(speed_ratio=4.0)
-    checkpoint = Path(__file__).resolve().parents[1] / "policies" / "pretrained" / "cotrained_evader.pt"
-    enemy = load_policy(str(checkpoint), cfg, "evader")
+    enemy = load_policy(str(PRETRAINED_DIR / "cotrained_evader.pt"), cfg, "evader")
     out = run_episodes(cfg, pursuers, enemy, 120, 4000)
     assert (out["outcome"] == Outcome.BREACHED).mean() <= 0.06
 

@@ -39,11 +39,11 @@ def register(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
     from tqdm import tqdm
 
     from policies.loader import default_spec
-    from dataclasses import asdict
-
     from sim.evaluate import Rate, paired_capture, run_episodes, summarise
     from sim.world import Outcome
     from swarm.cli import UserError
