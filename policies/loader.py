@@ -6,7 +6,10 @@ Specs:
 - a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
 - `pretrained`: the shipped checkpoint for that side under `policies/pretrained/` (`PRETRAINED`): for the pursuers
   the residual GM-TD3 policy (level with the scripted pursuit on paired held-out episodes at every speed ratio,
-  docs/RESULTS.md, Learning); no enemy is shipped as a default (the scripted enemy is the reference).
+  docs/RESULTS.md, Learning); no enemy is shipped as a default (the scripted enemy is the reference);
+- `SPEC+safety` (enemy only): the enemy SPEC flown through the safety layer of `policies.safety` (it keeps the
+  enemy's action unless that leaves no way to stay clear of the battlefield edge and the NFZs), e.g.
+  `policies/pretrained/cotrained_evader.pt+safety`.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from sim.policy import Policy
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
 PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
 SIDES = ("pursuers", "evader")
+SAFETY_SUFFIX = "+safety"
 
 
 class PolicySpecError(ValueError):
@@ -30,6 +34,12 @@ class PolicySpecError(ValueError):
 def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     if side not in SIDES:
         raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    if spec.endswith(SAFETY_SUFFIX):
+        if side != "evader":
+            raise PolicySpecError(f"policy {spec!r}: {SAFETY_SUFFIX} is the enemy's safety layer "
+                                  f"(policies.safety); the pursuit has its own rules")
+        from policies.safety import shielded
+        return shielded(load_policy(spec[:-len(SAFETY_SUFFIX)], cfg, side))
     if spec == "scripted":
         from policies import scripted
         return scripted.pursuers if side == "pursuers" else scripted.evader

@@ -36,9 +36,9 @@ def load_policy_arg(spec: str, cfg: ScenarioConfig, side: str):
     """`policies.loader.load_policy` for a command-line SPEC: any problem with a named checkpoint file (missing,
     truncated, tampered, foreign, incompatible, contents that do not fit an actor) is a one-line UserError."""
     from policies.checkpoint import CheckpointError
-    from policies.loader import PolicySpecError, load_policy
+    from policies.loader import SAFETY_SUFFIX, PolicySpecError, load_policy
 
-    is_file = Path(spec).is_file()
+    is_file = Path(spec.removesuffix(SAFETY_SUFFIX)).is_file()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")      # torch's unpickler warnings about a file that is refused anyway
         try:

@@ -48,6 +48,15 @@ def test_eval_paired_with_a_baseline_counts_the_same_episodes():
     assert same["only_pursuers"] == same["only_baseline"] == 0 and same["mcnemar_p"] == 1.0
 
 
+def test_eval_flies_an_enemy_checkpoint_through_its_safety_layer():
+    from policies.loader import PRETRAINED_DIR
+
+    spec = f"{PRETRAINED_DIR / 'cotrained_evader.pt'}+safety"
+    body = json.loads(swarm("eval", "--pursuers", "scripted", "--evader", spec, "--episodes", "4", "--json",
+                            "--no-log").stdout)
+    assert body["evader"] == spec and body["episodes"] == 4
+
+
 def test_eval_is_the_same_whatever_the_batch_size():
     a = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "4", "--json", "--no-log").stdout)
     b = json.loads(swarm("eval", "--pursuers", "scripted", "--episodes", "4", "--batch", "1", "--json", "--no-log").stdout)
@@ -60,6 +69,8 @@ def test_eval_is_the_same_whatever_the_batch_size():
     (("eval", "--pursuers", "os:no_such_function"), "no callable"),
     (("eval", "--speed-ratio", "-2"), "speed_ratio"),
     (("eval", "--scenario", "/nonexistent.toml"), "cannot read"),
+    (("eval", "--pursuers", "scripted+safety"), "enemy's safety layer"),
+    (("eval", "--evader", "missing.pt+safety"), "does not exist"),
 ])
 def test_user_errors_are_clear_and_have_no_traceback(args, message):
     proc = swarm(*args, check=False)

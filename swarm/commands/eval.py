@@ -21,7 +21,8 @@ def register(subparsers) -> None:
                    help="scripted | pretrained | PATH.pt | module:function (default: the shipped policy if "
                         "there is one, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
-                   help="scripted | pretrained | PATH.pt | module:function")
+                   help="scripted | PATH.pt | module:function; append +safety to fly it through the enemy's safety "
+                        "layer (policies.safety), e.g. policies/pretrained/cotrained_evader.pt+safety")
     p.add_argument("--episodes", type=int, default=500, help="episodes to fly")
     p.add_argument("--seed", type=int, default=1000,
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")

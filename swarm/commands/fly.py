@@ -39,7 +39,7 @@ def register(subparsers) -> None:
     p.add_argument("--alt", type=float, default=30.0, metavar="M", help="takeoff altitude (ArduPilot)")
     g = p.add_argument_group("with --sitl")
     g.add_argument("--seed", type=int, default=0, help="SITL episode seed")
-    g.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy flown by the SITL")
+    g.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy flown by the SITL (a SPEC as for swarm eval, +safety included)")
     g.add_argument("--px4", action="store_true", help="the SITL announces PX4 (OFFBOARD) instead of ArduPilot")
     add_scenario_args(p)
     add_log_args(p)

@@ -19,7 +19,8 @@ def register(subparsers) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed+k (default 0)")
     p.add_argument("--speed-ratio", type=float, metavar="R", help="enemy/pursuer max speed (scenario speed_ratio)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
-                   help="enemy policy: scripted, pretrained, a checkpoint PATH or module:function (default scripted)")
+                   help="enemy policy: scripted, pretrained, a checkpoint PATH or module:function (default scripted); "
+                        "with +safety appended it flies through the enemy's safety layer (policies.safety)")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true",
                        help="step the world when every armed GUIDED vehicle has sent a setpoint (with a timeout)")
