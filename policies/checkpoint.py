@@ -25,6 +25,7 @@ from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
 from sim.world import World
 from policies import scripted
 from policies.networks import Actor
+from policies.safety import shield_evader
 
 MAGIC = b"SWARM-CHECKPOINT 1\n"
 
@@ -84,11 +85,12 @@ def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
 
 
 def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None,
-                  residual_scale: float = 0.0) -> dict:
-    """`residual_scale` > 0: the actor is a correction on the scripted pursuit (`ActorPolicy`)."""
+                  residual_scale: float = 0.0, safety_layer: bool = False) -> dict:
+    """`residual_scale` > 0: the actor is a correction on the scripted pursuit; `safety_layer`: an enemy actor
+    trained through `policies.safety`'s layer, and flown through it wherever it is loaded (`ActorPolicy`)."""
     return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
             "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
-            "meta": meta or {}, "residual_scale": float(residual_scale)}
+            "meta": meta or {}, "residual_scale": float(residual_scale), "safety_layer": bool(safety_layer)}
 
 
 def load_actor(path: str | Path, cfg: ScenarioConfig) -> tuple[Actor, dict]:
@@ -112,12 +114,17 @@ class ActorPolicy:
 
     With `residual_scale` > 0 (pursuers only; not in the paper) the actor corrects the scripted pursuit:
     action = clip(scripted / limits + residual_scale x actor, -1, 1) x limits, so a zero actor flies exactly the
-    scripted pursuit."""
+    scripted pursuit.
 
-    def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0):
+    With `safety` (enemy only; not in the paper) the enemy's action goes through `policies.safety.shield_evader`,
+    which keeps it unless it leaves no way to stay clear of the battlefield edge and the NFZs."""
+
+    def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0, safety: bool = False):
         if residual_scale and role != "pursuer":
             raise ValueError(f"residual_scale is for pursuer actors, not {role!r}")
-        self.actor, self.role, self.residual_scale = actor, role, float(residual_scale)
+        if safety and role != "evader":
+            raise ValueError(f"the safety layer is for enemy actors, not {role!r}")
+        self.actor, self.role, self.residual_scale, self.safety = actor, role, float(residual_scale), bool(safety)
 
     def __call__(self, world: World, cfg: ScenarioConfig) -> np.ndarray:
         obs = observe(world, cfg)
@@ -126,13 +133,20 @@ class ActorPolicy:
         scale = action_scale(cfg)
         if self.residual_scale:
             out = np.clip(scripted.pursuers(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
+        if self.safety:
+            return shield_evader(world, cfg, np.clip(out, -1.0, 1.0) * scale)
         return out * scale
 
 
-def load_actor_policy(path: str | Path, cfg: ScenarioConfig) -> Callable[[World, ScenarioConfig], np.ndarray]:
-    """A policy callable from an actor checkpoint; raises `CheckpointError` if it does not fit `cfg`."""
+def load_actor_policy(path: str | Path, cfg: ScenarioConfig, safety: bool = False) -> ActorPolicy:
+    """A policy callable from an actor checkpoint; raises `CheckpointError` if it does not fit `cfg`. An enemy
+    flies through the safety layer if it was trained through it (`safety_layer` in the payload) or `safety`."""
     actor, payload = load_actor(path, cfg)
     if actor.obs_dim != OBS_DIM or actor.action_dim != ACTION_DIM:
         raise CheckpointError(f"{path}: actor is {actor.obs_dim} -> {actor.action_dim}, "
                               f"the scenario needs {OBS_DIM} -> {ACTION_DIM}")
-    return ActorPolicy(actor, str(payload.get("role", "pursuer")), float(payload.get("residual_scale", 0.0)))
+    role = str(payload.get("role", "pursuer"))
+    safety = bool(safety or payload.get("safety_layer", False))
+    if safety and role != "evader":
+        raise CheckpointError(f"{path}: a {role} checkpoint; the safety layer is for enemy actors")
+    return ActorPolicy(actor, role, float(payload.get("residual_scale", 0.0)), safety)

@@ -57,6 +57,10 @@ class TrainConfig:
                                            "every group's episodes flown against the scripted enemy instead, so the "
                                            "pursuers learn against both (a co-trained enemy learns from its own "
                                            "episodes); validation then flies against both")
+    evader_safety: bool = _h(False, "not in the paper: the enemy actor (co-trained, or a frozen checkpoint) flies "
+                                    "through the safety layer of policies.safety in training and validation (the "
+                                    "enemy's transitions keep the action it flew); a co-trained evader.pt records "
+                                    "it and is flown through the layer wherever it is loaded")
     validation_episodes: int = _h(200, "episodes (validation seed) per speed ratio that choose the shipped actor among the "
                                        "TD3 actor and the population's best `validation_candidates`; with `speed_ratios` "
                                        "every ratio is validated and the mean capture rate decides")
@@ -90,6 +94,9 @@ class TrainConfig:
         if self.scripted_evader_share > 0 and self.evader == "scripted":
             raise ConfigError("scripted_evader_share needs evader = 'td3' or the PATH of a frozen enemy (an enemy to "
                               "share the worlds with; evader = 'scripted' flies every world against the scripted one)")
+        if self.evader_safety and self.evader == "scripted":
+            raise ConfigError("evader_safety needs evader = 'td3' or the PATH of a frozen enemy actor (the scripted "
+                              "enemy keeps clear of the edge and the NFZs by itself)")
         if self.validation_rule not in VALIDATION_RULES:
             raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
         if not 0.0 <= self.residual_scale <= 2.0:

@@ -38,8 +38,15 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
         if side != "evader":
             raise PolicySpecError(f"policy {spec!r}: {SAFETY_SUFFIX} is the enemy's safety layer "
                                   f"(policies.safety); the pursuit has its own rules")
+        inner = spec[:-len(SAFETY_SUFFIX)]
+        path = Path(inner)
+        if path.suffix == ".pt" or path.exists():    # a checkpoint keeps its actor visible (training reads it)
+            if not path.exists():
+                raise PolicySpecError(f"policy checkpoint {path} does not exist")
+            from policies.checkpoint import load_actor_policy
+            return load_actor_policy(path, cfg, safety=True)
         from policies.safety import shielded
-        return shielded(load_policy(spec[:-len(SAFETY_SUFFIX)], cfg, side))
+        return shielded(load_policy(inner, cfg, side))
     if spec == "scripted":
         from policies import scripted
         return scripted.pursuers if side == "pursuers" else scripted.evader

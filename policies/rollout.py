@@ -30,6 +30,7 @@ from sim.world import World
 from policies import scripted
 from policies.checkpoint import action_scale
 from policies.networks import ActorLayout, stacked_layers_forward, unflatten
+from policies.safety import shield_evader
 
 TRANSITION_KEYS = ("obs", "act", "rew", "nxt", "term")
 
@@ -54,6 +55,8 @@ class RolloutPlan:
                                                # set (`scripted_evader_share`); None: none
     residual_scale: float = 0.0   # > 0: pursuer actors correct the scripted pursuit (`ActorPolicy`); the
                                   # transitions keep the actor's own (noisy, clipped) output as the action
+    evader_safety: bool = False   # the enemy actor flies through `policies.safety`'s layer; its transitions keep
+                                  # the action it flew
 
     @property
     def n_worlds(self) -> int:
@@ -119,6 +122,11 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
                 act[scripted_enemy, U] = (scripted.evader(env.world.index(scripted_enemy).read_only(), sc)[:, -1]
                                           / scale)
         np.clip(act, -1.0, 1.0, out=act)
+        if plan.evader_safety and enemy is not None and (~scripted_enemy).any():
+            learned = ~scripted_enemy
+            wish = np.zeros((int(learned.sum()), U + 1, ACTION_DIM))
+            wish[:, U] = act[learned, U] * scale
+            act[learned, U] = shield_evader(env.world.index(learned).read_only(), sc, wish)[:, U] / scale
         flown = act
         if plan.residual_scale:
             flown = act.copy()          # the demonstrations' rows already hold the scripted action

@@ -81,13 +81,17 @@ class Streams:
                 g.set_state(state[f.name])
 
 
-def evader_policy(spec: str, cfg: ScenarioConfig) -> Callable | None:
-    """None for a co-trained (TD3) enemy, else the frozen enemy's policy callable."""
+def evader_policy(spec: str, cfg: ScenarioConfig, safety: bool = False) -> Callable | None:
+    """None for a co-trained (TD3) enemy, else the frozen enemy's policy callable (PATH or PATH+safety; `safety`
+    flies it through `policies.safety`'s layer)."""
     if spec == "td3":
         return None
     if spec == "scripted":
         return scripted.evader
-    return ckpt.load_actor_policy(spec, cfg)
+    suffix = "+safety"
+    if spec.endswith(suffix):
+        spec, safety = spec[:-len(suffix)], True
+    return ckpt.load_actor_policy(spec, cfg, safety=safety)
 
 
 class Trainer:
@@ -112,7 +116,9 @@ class Trainer:
                     if k else torch.zeros(0, self.layout.n_params))
         self.memory = GeneticMemory(max(k, 1), cfg.evo.memory_capacity, OBS_DIM)
         self.replay = ReplayBuffer(cfg.replay_capacity, OBS_DIM, ACTION_DIM)
-        self.frozen_evader = evader_policy(cfg.evader, self.scenario)
+        self.frozen_evader = evader_policy(cfg.evader, self.scenario, cfg.evader_safety)
+        # a frozen checkpoint trained through the layer (or named PATH+safety) flies through it here too
+        self.evader_safety = cfg.evader_safety or bool(getattr(self.frozen_evader, "safety", False))
         self.enemy = None
         self.enemy_replay = None
         if self.frozen_evader is None:
@@ -188,7 +194,8 @@ class Trainer:
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
                            evader_noisy=self.enemy is not None, seed_group=seed_group,
-                           scripted_evader=scripted_evader, residual_scale=cfg.residual_scale)
+                           scripted_evader=scripted_evader, residual_scale=cfg.residual_scale,
+                           evader_safety=evader is not None and self.evader_safety)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -370,7 +377,8 @@ class Trainer:
     def validation_evaders(self) -> dict[str, Callable]:
         """The enemies the validation flies against: the frozen one, or the co-trained one (and the scripted one
         too with `scripted_evader_share`)."""
-        enemy = self.frozen_evader if self.enemy is None else ckpt.ActorPolicy(self.enemy.actor, "evader")
+        enemy = (self.frozen_evader if self.enemy is None
+                 else ckpt.ActorPolicy(self.enemy.actor, "evader", safety=self.evader_safety))
         if self.cfg.scripted_evader_share == 0:    # (the config refuses a share with evader = 'scripted')
             return {"": enemy}
         return {("td3 enemy " if self.enemy is not None else "frozen enemy "): enemy, "scripted enemy ": scripted.evader}
@@ -464,7 +472,8 @@ class Trainer:
                 self.cfg.residual_scale))
         if self.enemy is not None:
             paths["evader"] = ckpt.save(out / "evader.pt", ckpt.actor_payload(self.enemy.actor, "evader",
-                                                                                self.scenario, meta))
+                                                                                self.scenario, meta,
+                                                                                safety_layer=self.evader_safety))
         return paths
 
 

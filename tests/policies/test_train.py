@@ -12,7 +12,10 @@ import torch
 from policies import checkpoint as ckpt
 from policies.config import TrainConfig
 from policies.evolution import EvoConfig
+from policies.networks import Actor
 from policies.train import Trainer, train
+from sim.config import ConfigError
+from sim.observe import ACTION_DIM, OBS_DIM
 
 TINY = {
     "episodes": 9, "worlds_per_individual": 1, "td3_worlds": 1, "grad_steps_per_generation": 6,
@@ -261,3 +264,29 @@ def test_residual_config_errors():
         tiny(residual_scale=3.0)
     with pytest.raises(ConfigError, match="init_actor = 'zero'"):
         tiny(residual_scale=0.5, init_actor="imitation")
+
+
+def test_evader_safety_flies_the_enemy_through_the_layer_and_is_saved(tmp_path):
+    from policies.rollout import fly
+    from sim.world import Outcome
+    scenario = {"time_limit_s": 60.0, "n_pursuers_min": 2, "n_pursuers_max": 3, "speed_ratio": 4.0}
+    actor = Actor(OBS_DIM, ACTION_DIM)
+    with torch.no_grad():                   # an enemy that flies on at full speed, hardly turning
+        last = [m for m in actor.modules() if isinstance(m, torch.nn.Linear)][-1]
+        last.weight.zero_()
+        last.bias.copy_(torch.tensor([3.0, 0.2]))
+    enemy = ckpt.save(tmp_path / "enemy.pt", ckpt.actor_payload(actor, "evader", tiny(scenario=scenario).scenario_config()))
+    lost = {}
+    for spec in (str(enemy), f"{enemy}+safety"):
+        trainer = Trainer(tiny(evader=spec, worlds_per_individual=8, td3_worlds=2, scenario=scenario))
+        plan = trainer.rollout_plan()
+        assert plan.evader_safety == spec.endswith("+safety")
+        lost[spec] = int((fly(plan, np.arange(plan.n_worlds))["outcome"] == Outcome.EVADER_LOST).sum())
+        assert getattr(trainer.validation_evaders()[""], "safety") == plan.evader_safety
+    assert lost[str(enemy)] >= 12 and lost[f"{enemy}+safety"] == 0
+    # a co-trained enemy trained through the layer says so, and is flown through it when loaded
+    train(tiny(evader="td3", evader_safety=True, episodes=3), tmp_path / "run", log=lambda s: None)
+    assert ckpt.load(tmp_path / "run" / "evader.pt", kind="actor")["safety_layer"] is True
+    assert ckpt.load_actor_policy(tmp_path / "run" / "evader.pt", tiny().scenario_config()).safety
+    with pytest.raises(ConfigError, match="evader_safety"):
+        tiny(evader="scripted", evader_safety=True)
