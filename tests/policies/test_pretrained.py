@@ -24,16 +24,17 @@ def test_committed_pursuer_loads_and_flies(name):
     assert np.isfinite(report.mean_pursuers_lost)
 
 
-def test_committed_cotrained_enemy_loads_and_flies():
+@pytest.mark.parametrize("name, safety", [("cotrained_evader.pt", False), ("cotrained_safe_evader.pt", True)])
+def test_committed_cotrained_enemy_loads_and_flies(name, safety):
     cfg = ScenarioConfig(time_limit_s=20.0)
-    enemy = ckpt.load_actor_policy(PRETRAINED / "cotrained_evader.pt", cfg)
-    assert enemy.role == "evader"
+    enemy = ckpt.load_actor_policy(PRETRAINED / name, cfg)
+    assert enemy.role == "evader" and enemy.safety == safety     # trained through the layer: flown through it
     report = evaluate(cfg, scripted.pursuers, enemy, 8, 1000)
     assert report.episodes == 8
 
 
-@pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml", "residual.toml",
-                                  "residual_comparison.toml"])
+@pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml", "cotrained_safe.toml",
+                                  "residual.toml", "residual_comparison.toml"])
 def test_committed_training_configs_load(name):
     from policies.config import TrainConfig
     cfg = TrainConfig.load(PRETRAINED / name)
