@@ -36,7 +36,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", type=Path, help="run folder (default runs/<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--config", type=Path, help="TOML training config ([train], [td3], [evo], [scenario] tables)")
-    p.add_argument("--evader", help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint")
+    p.add_argument("--evader", help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint (PATH+safety: "
+                        "flown through the enemy's safety layer, policies.safety)")
     p.add_argument("--population", type=int, help="population size K (GA-TD3 / GM-TD3)")
     p.add_argument("--grad-steps", type=int, help="TD3 gradient steps per generation")
     p.add_argument("--threads", type=int, help="torch threads (default 1)")
