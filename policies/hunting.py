@@ -1,0 +1,90 @@
+"""The scripted pursuit with a hunter: when the enemy stands off, the pursuer nearest it leaves the ring to chase
+it (project choice, not in the paper; not the default). Spec: `--pursuers policies.hunting:pursuers`.
+
+Why: the guard ring of `policies.scripted.pursuers` never leaves the PA, so an enemy that waits outside it is
+never caught. The enemy trained through the safety layer (`policies/pretrained/cotrained_safe_evader.pt`) does
+exactly that: the ring times out in 36-45% of the episodes at ratios 1.4-2 (docs/RESULTS.md, "The enemy trained
+through the layer").
+
+The rule (batched, no loop over worlds):
+- Hunt when the episode is older than `WAIT_S`, the enemy is more than `STAND_OFF_M` outside the PA edge, at least
+  `MIN_TEAM` pursuers are alive, and the speed ratio is at most `MAX_RATIO`.
+- The hunter: the alive pursuer nearest the enemy (one; two from five pursuers up gave the scripted enemy a gap
+  it used: on seed 3000 at ratio 1.4 capture 95.3% with two, 98.7% with one, 96.7% for the ring alone). It flies
+  a lead pursuit (the enemy's position advanced along its velocity by distance / closing speed) at full speed, with the
+  scripted pursuit's NFZ and edge rules.
+- The rest fly the scripted pursuit as a team without the hunter (guard posts for the smaller team).
+- Otherwise the scripted pursuit, action for action.
+
+Why `MAX_RATIO` = 1.5: the hunter leaves a gap in the ring, and a fast gap-seeking enemy uses it. Without the
+limit, on seed 3000 (300 episodes per case) the hunter raised capture against the waiting enemy from 64.7 / 78.0
+/ 85.7% to 94.0 / 94.3 / 95.3% at ratios 2 / 3 / 4, but against the scripted enemy (which circles just outside
+reach and dashes through the first gap) breaches rose to 11-14% and capture fell from 97.0 / 98.7 / 99.7% to
+86.3 / 86.7 / 85.0%. At ratio 1.4 the enemy is too slow to use the gap before it closes (docs/RESULTS.md,
+"A pursuit with a hunter").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+from sim.policy import steer
+from sim.world import World
+from policies import scripted
+from policies.scripted import _avoid_nfz, _keep_inside, _nfz_brake, _unit
+
+WAIT_S = 60.0            # episode time before anyone hunts (s)
+STAND_OFF_M = 60.0       # the enemy is this far outside the PA edge (m)
+MIN_TEAM = 4             # alive pursuers needed to spare a hunter
+MAX_RATIO = 1.5          # enemy / pursuer max speed up to which the pursuers hunt
+
+
+def hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, U] True for the pursuer that hunts this step, if any (see the module docstring)."""
+    U = world.n_pursuer_slots
+    alive = world.alive[:, :U]
+    n = alive.sum(axis=1)
+    enemy = world.pos_m[:, -1]
+    outside_m = np.linalg.norm(enemy - world.pa_center_m, axis=1) - world.pa_radius_m
+    ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
+    hunting = ((world.step * cfg.dt_s > WAIT_S) & (outside_m > STAND_OFF_M) & (n >= MIN_TEAM)
+               & world.alive[:, -1] & (ratio <= MAX_RATIO))
+    dist = np.where(alive, np.linalg.norm(world.pos_m[:, :U] - enemy[:, None], axis=-1), np.inf)
+    rank = dist.argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
+    return alive & (rank == 0) & hunting[:, None]
+
+
+def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
+    actions = scripted.pursuers(world, cfg)
+    hunt = hunters(world, cfg)
+    rows = np.flatnonzero(hunt.any(axis=1))
+    if len(rows) == 0:
+        return actions
+    U = world.n_pursuer_slots
+    sub = world.index(rows)
+    hunt_sub = hunt[rows]
+    alive_rest = sub.alive.copy()
+    alive_rest[:, :U] &= ~hunt_sub
+    ring = scripted.pursuers(sub.replace(alive=alive_rest).read_only(), cfg)      # the team without its hunter
+    # the hunter: lead pursuit
+    pos = sub.pos_m[:, :U]
+    enemy = sub.pos_m[:, -1]
+    e_vel = sub.speed_m_s[:, -1, None] * np.stack([np.cos(sub.heading_rad[:, -1]), np.sin(sub.heading_rad[:, -1])],
+                                                  axis=-1)
+    dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
+    closing = cfg.pursuer_speed_max_m_s + cfg.evader_speed_max_m_s
+    lead = enemy[:, None] + e_vel[:, None] * (dist / closing)[..., None]
+    desired = _keep_inside(cfg, pos, _avoid_nfz(sub, pos, _unit(lead - pos)))
+    heading = np.zeros(sub.heading_rad.shape)
+    heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
+    speed = np.zeros(sub.heading_rad.shape)
+    speed[:, :U] = np.where(_nfz_brake(sub, pos, sub.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
+                            cfg.pursuer_speed_max_m_s)
+    chase = steer(sub, cfg, heading, speed)
+    out = ring.copy()
+    out[:, :U][hunt_sub] = chase[:, :U][hunt_sub]
+    out[:, -1] = 0.0
+    actions[rows] = out
+    return actions
