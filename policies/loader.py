@@ -38,7 +38,7 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
         if side != "evader":
             raise PolicySpecError(f"policy {spec!r}: {SAFETY_SUFFIX} is the enemy's safety layer "
                                   f"(policies.safety); the pursuit has its own rules")
-        inner = spec[:-len(SAFETY_SUFFIX)]
+        inner = spec.removesuffix(SAFETY_SUFFIX)
         path = Path(inner)
         if path.suffix == ".pt" or path.exists():    # a checkpoint keeps its actor visible (training reads it)
             if not path.exists():

@@ -35,6 +35,7 @@ from policies import checkpoint as ckpt
 from policies import scripted
 from policies.config import TrainConfig, algo_preset
 from policies.evolution import evolve, rank_order
+from policies.loader import SAFETY_SUFFIX
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.replay import GeneticMemory, ReplayBuffer
@@ -88,9 +89,8 @@ def evader_policy(spec: str, cfg: ScenarioConfig, safety: bool = False) -> Calla
         return None
     if spec == "scripted":
         return scripted.evader
-    suffix = "+safety"
-    if spec.endswith(suffix):
-        spec, safety = spec[:-len(suffix)], True
+    if spec.endswith(SAFETY_SUFFIX):
+        spec, safety = spec.removesuffix(SAFETY_SUFFIX), True
     return ckpt.load_actor_policy(spec, cfg, safety=safety)
 
 
