@@ -134,7 +134,7 @@ class ActorPolicy:
         if self.residual_scale:
             out = np.clip(scripted.pursuers(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
         if self.safety:
-            return shield_evader(world, cfg, np.clip(out, -1.0, 1.0) * scale)
+            return shield_evader(world, cfg, out * scale)
         return out * scale
 
 

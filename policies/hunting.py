@@ -29,10 +29,11 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.frames import velocity_enu
 from sim.policy import steer
 from sim.world import World
 from policies import scripted
-from policies.scripted import _avoid_nfz, _keep_inside, _nfz_brake, _unit
+from policies.scripted import _avoid_nfz, _keep_inside, _lead_point, _nfz_brake, _unit
 
 WAIT_S = 60.0            # episode time before anyone hunts (s)
 STAND_OFF_M = 60.0       # the enemy is this far outside the PA edge (m)
@@ -57,25 +58,22 @@ def hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
-    actions = scripted.pursuers(world, cfg)
     hunt = hunters(world, cfg)
     rows = np.flatnonzero(hunt.any(axis=1))
     if len(rows) == 0:
-        return actions
+        return scripted.pursuers(world, cfg)
     U = world.n_pursuer_slots
-    sub = world.index(rows)
-    hunt_sub = hunt[rows]
-    alive_rest = sub.alive.copy()
-    alive_rest[:, :U] &= ~hunt_sub
-    ring = scripted.pursuers(sub.replace(alive=alive_rest).read_only(), cfg)      # the team without its hunter
+    alive_rest = world.alive.copy()
+    alive_rest[:, :U] &= ~hunt
+    # the team without its hunter (every world's actions depend on that world alone, so the worlds with no
+    # hunter get the scripted pursuit's own)
+    actions = scripted.pursuers(world.replace(alive=alive_rest).read_only(), cfg)
     # the hunter: lead pursuit
+    sub = world.index(rows)
     pos = sub.pos_m[:, :U]
     enemy = sub.pos_m[:, -1]
-    e_vel = sub.speed_m_s[:, -1, None] * np.stack([np.cos(sub.heading_rad[:, -1]), np.sin(sub.heading_rad[:, -1])],
-                                                  axis=-1)
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
-    closing = cfg.pursuer_speed_max_m_s + cfg.evader_speed_max_m_s
-    lead = enemy[:, None] + e_vel[:, None] * (dist / closing)[..., None]
+    lead = _lead_point(enemy, velocity_enu(sub.speed_m_s[:, -1], sub.heading_rad[:, -1]), dist, cfg)
     desired = _keep_inside(cfg, pos, _avoid_nfz(sub, pos, _unit(lead - pos)))
     heading = np.zeros(sub.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
@@ -83,8 +81,8 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     speed[:, :U] = np.where(_nfz_brake(sub, pos, sub.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
                             cfg.pursuer_speed_max_m_s)
     chase = steer(sub, cfg, heading, speed)
-    out = ring.copy()
+    hunt_sub = hunt[rows]
+    out = actions[rows]
     out[:, :U][hunt_sub] = chase[:, :U][hunt_sub]
-    out[:, -1] = 0.0
     actions[rows] = out
     return actions

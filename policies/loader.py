@@ -34,37 +34,35 @@ class PolicySpecError(ValueError):
 def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     if side not in SIDES:
         raise ValueError(f"side must be one of {SIDES}, got {side!r}")
-    if spec.endswith(SAFETY_SUFFIX):
+    safety = spec.endswith(SAFETY_SUFFIX)
+    if safety:
         if side != "evader":
             raise PolicySpecError(f"policy {spec!r}: {SAFETY_SUFFIX} is the enemy's safety layer "
                                   f"(policies.safety); the pursuit has its own rules")
-        inner = spec.removesuffix(SAFETY_SUFFIX)
-        path = Path(inner)
-        if path.suffix == ".pt" or path.exists():    # a checkpoint keeps its actor visible (training reads it)
-            if not path.exists():
-                raise PolicySpecError(f"policy checkpoint {path} does not exist")
-            from policies.checkpoint import load_actor_policy
-            return load_actor_policy(path, cfg, safety=True)
-        from policies.safety import shielded
-        return shielded(load_policy(inner, cfg, side))
-    if spec == "scripted":
-        from policies import scripted
-        return scripted.pursuers if side == "pursuers" else scripted.evader
+        spec = spec.removesuffix(SAFETY_SUFFIX)
     if spec == "pretrained":
         path = PRETRAINED[side]
         if not path.exists():
             raise PolicySpecError(f"no shipped {side} policy at {path}; train one (see README) or pass 'scripted'")
         spec = str(path)
     path = Path(spec)
-    if path.suffix == ".pt" or path.exists():
+    if spec != "scripted" and (path.suffix == ".pt" or path.exists()):
         if not path.exists():
             raise PolicySpecError(f"policy checkpoint {path} does not exist")
         from policies.checkpoint import load_actor_policy
-        return load_actor_policy(path, cfg)
-    if ":" in spec:
-        return _import_callable(spec)
-    raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'pretrained', a checkpoint path nor "
-                          f"'module:function'")
+        return load_actor_policy(path, cfg, safety=safety)   # an actor policy keeps its actor visible (training)
+    if spec == "scripted":
+        from policies import scripted
+        policy = scripted.pursuers if side == "pursuers" else scripted.evader
+    elif ":" in spec:
+        policy = _import_callable(spec)
+    else:
+        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'pretrained', a checkpoint path nor "
+                              f"'module:function'")
+    if safety:
+        from policies.safety import shielded
+        return shielded(policy)
+    return policy
 
 
 def _import_callable(spec: str) -> Callable:

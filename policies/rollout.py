@@ -30,7 +30,7 @@ from sim.world import World
 from policies import scripted
 from policies.checkpoint import action_scale
 from policies.networks import ActorLayout, stacked_layers_forward, unflatten
-from policies.safety import shield_evader
+from policies.safety import safe_evader_action
 
 TRANSITION_KEYS = ("obs", "act", "rew", "nxt", "term")
 
@@ -124,9 +124,8 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         np.clip(act, -1.0, 1.0, out=act)
         if plan.evader_safety and enemy is not None and (~scripted_enemy).any():
             learned = ~scripted_enemy
-            wish = np.zeros((int(learned.sum()), U + 1, ACTION_DIM))
-            wish[:, U] = act[learned, U] * scale
-            act[learned, U] = shield_evader(env.world.index(learned).read_only(), sc, wish)[:, U] / scale
+            act[learned, U] = safe_evader_action(env.world.index(learned).read_only(), sc,
+                                                 act[learned, U] * scale) / scale
         flown = act
         if plan.residual_scale:
             flown = act.copy()          # the demonstrations' rows already hold the scripted action

@@ -39,8 +39,9 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
+from sim.frames import velocity_enu, wrap_pi
 from sim.guard import guard_posts
+from sim.kinematics import turn_then_straight
 from sim.policy import steer
 from sim.world import World
 
@@ -158,15 +159,9 @@ def evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
     H = cand_h.shape[1]
     speeds = np.array([v_max, v_min], dtype=f32)
     S = len(speeds)
-    turn = wrap_pi(cand_h - h0[:, None])
     t = _E_T                                   # [T]
-    head = h0[:, None, None] + np.clip(turn[..., None], -f32(w_max) * t, f32(w_max) * t)      # [B, H, T]
-    up = speeds[None, :, None] > v0[:, None, None]
-    vel = np.where(up, np.minimum(v0[:, None, None] + cfg.accel_max_m_s2 * t, speeds[None, :, None]),
-                   np.maximum(v0[:, None, None] - cfg.accel_max_m_s2 * t, speeds[None, :, None]))  # [B, S, T]
-    step_len = (vel * _E_STEP)[:, None]                                                # [B, 1, S, T]
-    tx = ex[:, None, None, None] + np.cumsum(step_len * np.cos(head)[:, :, None], axis=3)  # [B, H, S, T]
-    ty = ey[:, None, None, None] + np.cumsum(step_len * np.sin(head)[:, :, None], axis=3)
+    tx, ty = turn_then_straight(ex, ey, h0, v0, cand_h, speeds, t, _E_STEP, cfg.accel_max_m_s2,
+                                f32(w_max))                                          # [B, H, S, T]
     C = H * S
     tx, ty = tx.reshape(B, C, -1), ty.reshape(B, C, -1)
 
@@ -262,6 +257,13 @@ def _keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> n
     return _unit(desired + 3.0 * (lo - hi))
 
 
+def _lead_point(enemy: np.ndarray, enemy_vel: np.ndarray, dist: np.ndarray, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, U, 2] ENU point a pursuer `dist` [B, U] metres from the enemy (at `enemy` [B, 2], velocity `enemy_vel`
+    [B, 2] m/s) leads it to: the enemy advanced by the time to close at both top speeds."""
+    closing = cfg.pursuer_speed_max_m_s + cfg.evader_speed_max_m_s
+    return enemy[:, None] + enemy_vel[:, None] * (dist / closing)[..., None]
+
+
 def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
     U = world.n_pursuer_slots
@@ -270,8 +272,7 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     enemy = world.pos_m[:, -1]                                                       # [B, 2]
     v_e = cfg.evader_speed_max_m_s
     v_p = cfg.pursuer_speed_max_m_s
-    e_vel = world.speed_m_s[:, -1, None] * np.stack(
-        [np.cos(world.heading_rad[:, -1]), np.sin(world.heading_rad[:, -1])], axis=-1)  # [B, 2]
+    e_vel = velocity_enu(world.speed_m_s[:, -1], world.heading_rad[:, -1])          # [B, 2]
     pa = world.pa_center_m
 
     # --- guard posts on a ring around the PA (sim.guard), and the team size
@@ -282,7 +283,6 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     # --- intercept: earliest point of the enemy's predicted paths this pursuer reaches first
     t = np.linspace(0.0, _P["horizon_s"], 21, dtype=np.float32)[1:]                  # [T]
     to_pa_dir = _unit(pa - enemy)
-    path_v = e_vel[:, None] * (1 - _P["pa_w"]) + _P["pa_w"] * v_e * to_pa_dir[:, None]
     pts = enemy[:, None, None] + np.stack([e_vel, v_e * to_pa_dir], axis=1)[:, :, None] * t[None, None, :, None]
     # pts [B, 2 paths, T, 2]; stop each path at the PA (the enemy does not go beyond it)
     dxy = pts[:, :, None].astype(np.float32) - pos[:, None, :, None].astype(np.float32)
@@ -306,7 +306,7 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     erank = np.argsort(order, axis=1, kind="stable")
     max_eng = np.maximum(np.ceil(nf * _P["engage_frac"]), 1)
     engage &= (erank < max_eng) | (dist < _P["close_m"])
-    lead = np.where((dist < _P["close_m"])[..., None], enemy[:, None] + e_vel[:, None] * (dist / (v_p + v_e))[..., None], intercept)
+    lead = np.where((dist < _P["close_m"])[..., None], _lead_point(enemy, e_vel, dist, cfg), intercept)
     target = np.where(engage[..., None], lead, post)
 
     to_target = target - pos
@@ -329,5 +329,5 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return actions
 
 
-_P = dict(horizon_s=30.0, pa_w=0.0, cap_frac=0.8,
+_P = dict(horizon_s=30.0, cap_frac=0.8,
           engage_s_x_ratio=6.5, close_m=20.0, engage_frac=0.5, mate_m=16.0, mate_w=3.0)

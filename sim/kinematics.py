@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim.frames import wrap_pi
 from sim.geometry import wrap_pi_fast
 
 
@@ -24,3 +25,25 @@ def integrate(pos_m: np.ndarray, speed_m_s: np.ndarray, heading_rad: np.ndarray,
     pos[..., 1] = step_m * np.sin(heading)
     pos += pos_m
     return pos, speed, heading
+
+
+def turn_then_straight(x_m: np.ndarray, y_m: np.ndarray, heading_rad: np.ndarray, speed_m_s: np.ndarray,
+                       cand_heading_rad: np.ndarray, cand_speed_m_s: np.ndarray, times_s: np.ndarray,
+                       steps_s: np.ndarray, accel_max_m_s2: float, heading_rate_max_rad_s) -> tuple:
+    """Predicted points of the manoeuvres "turn toward heading h at the full rate, then fly straight, changing
+    speed toward s at the full acceleration" from states [B] (ENU, headings counter-clockwise from +x), for every
+    candidate heading [B, H] and speed [S], at `times_s` [T] (`steps_s` [T]: the intervals between them, the first
+    from 0; positions advance by the speed at the end of each interval, as eq. 2 does per step).
+    Returns x, y [B, H, S, T] in metres, computed in the inputs' dtype (the scripted enemy plans in float32)."""
+    turn = wrap_pi(cand_heading_rad - heading_rad[:, None])
+    t = times_s
+    rate_t = heading_rate_max_rad_s * t
+    head = heading_rad[:, None, None] + np.clip(turn[..., None], -rate_t, rate_t)                  # [B, H, T]
+    target = cand_speed_m_s[None, :, None]
+    v0 = speed_m_s[:, None, None]
+    vel = np.where(target > v0, np.minimum(v0 + accel_max_m_s2 * t, target),
+                   np.maximum(v0 - accel_max_m_s2 * t, target))                                   # [B, S, T]
+    step_m = (vel * steps_s)[:, None]                                                              # [B, 1, S, T]
+    x = x_m[:, None, None, None] + np.cumsum(step_m * np.cos(head)[:, :, None], axis=3)
+    y = y_m[:, None, None, None] + np.cumsum(step_m * np.sin(head)[:, :, None], axis=3)
+    return x, y
