@@ -23,8 +23,8 @@ import torch
 from sim.config import ScenarioConfig
 from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
 from sim.world import World
-from policies import scripted
 from policies.networks import Actor
+from policies.residual import base_pursuit
 from policies.safety import shield_evader
 
 MAGIC = b"SWARM-CHECKPOINT 1\n"
@@ -85,12 +85,14 @@ def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
 
 
 def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None,
-                  residual_scale: float = 0.0, safety_layer: bool = False) -> dict:
-    """`residual_scale` > 0: the actor is a correction on the scripted pursuit; `safety_layer`: an enemy actor
+                  residual_scale: float = 0.0, safety_layer: bool = False, residual_base: str = "scripted") -> dict:
+    """`residual_scale` > 0: the actor is a correction on the pursuit `residual_base` (`policies.residual`);
+    `safety_layer`: an enemy actor
     trained through `policies.safety`'s layer, and flown through it wherever it is loaded (`ActorPolicy`)."""
     return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
             "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
-            "meta": meta or {}, "residual_scale": float(residual_scale), "safety_layer": bool(safety_layer)}
+            "meta": meta or {}, "residual_scale": float(residual_scale), "safety_layer": bool(safety_layer),
+            "residual_base": str(residual_base)}
 
 
 def load_actor(path: str | Path, cfg: ScenarioConfig) -> tuple[Actor, dict]:
@@ -112,16 +114,19 @@ class ActorPolicy:
     """Deterministic policy `fn(world, cfg) -> [B, A, 2]` from an actor: observe, run the actor on every agent's
     observation, scale tanh outputs to the action limits. The caller keeps the rows of its side.
 
-    With `residual_scale` > 0 (pursuers only; not in the paper) the actor corrects the scripted pursuit:
-    action = clip(scripted / limits + residual_scale x actor, -1, 1) x limits, so a zero actor flies exactly the
-    scripted pursuit.
+    With `residual_scale` > 0 (pursuers only; not in the paper) the actor corrects a scripted pursuit, its
+    `residual_base` (`policies.residual.BASES`, 'scripted' unless named): action = clip(base / limits +
+    residual_scale x actor, -1, 1) x limits, so a zero actor flies exactly the base.
 
     With `safety` (enemy only; not in the paper) the enemy's action goes through `policies.safety.shield_evader`,
     which keeps it unless it leaves no way to stay clear of the battlefield edge and the NFZs."""
 
-    def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0, safety: bool = False):
+    def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0, safety: bool = False,
+                 residual_base: str = "scripted"):
         if residual_scale and role != "pursuer":
             raise ValueError(f"residual_scale is for pursuer actors, not {role!r}")
+        self.base = base_pursuit(residual_base)
+        self.residual_base = residual_base
         if safety and role != "evader":
             raise ValueError(f"the safety layer is for enemy actors, not {role!r}")
         self.actor, self.role, self.residual_scale, self.safety = actor, role, float(residual_scale), bool(safety)
@@ -132,7 +137,7 @@ class ActorPolicy:
             out = self.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
         scale = action_scale(cfg)
         if self.residual_scale:
-            out = np.clip(scripted.pursuers(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
+            out = np.clip(self.base(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
         if self.safety:
             return shield_evader(world, cfg, out * scale)
         return out * scale
@@ -149,4 +154,8 @@ def load_actor_policy(path: str | Path, cfg: ScenarioConfig, safety: bool = Fals
     safety = bool(safety or payload.get("safety_layer", False))
     if safety and role != "evader":
         raise CheckpointError(f"{path}: a {role} checkpoint; the safety layer is for enemy actors")
-    return ActorPolicy(actor, role, float(payload.get("residual_scale", 0.0)), safety)
+    try:
+        return ActorPolicy(actor, role, float(payload.get("residual_scale", 0.0)), safety,
+                           str(payload.get("residual_base", "scripted")))   # checkpoints before the key: scripted
+    except ValueError as err:
+        raise CheckpointError(f"{path}: {err}") from None

@@ -16,6 +16,7 @@ from typing import Any
 from sim.config import ConfigError, ScenarioConfig
 from policies.evolution import EvoConfig
 from policies.imitation import ImitationConfig
+from policies.residual import BASES
 from policies.td3 import TD3Config
 
 ALGOS = ("td3", "ga-td3", "gm-td3")
@@ -77,6 +78,10 @@ class TrainConfig:
     residual_scale: float = _h(0.0, "not in the paper: > 0 makes the pursuer actor a correction on the scripted "
                                     "pursuit, action = clip(scripted + residual_scale x actor) in tanh units; the "
                                     "checkpoints carry it (0: the actor's action alone, as in the paper)")
+    residual_base: str = _h("scripted", "not in the paper: the pursuit a residual actor corrects, one of "
+                                        "policies.residual.BASES: 'scripted' (policies.scripted) or 'hunting' "
+                                        "(policies.hunting: a hunter goes after an enemy that stands off); the "
+                                        "checkpoints carry it")
     td3: TD3Config = field(default_factory=TD3Config)
     evo: EvoConfig = field(default_factory=EvoConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
@@ -101,6 +106,11 @@ class TrainConfig:
             raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
         if not 0.0 <= self.residual_scale <= 2.0:
             raise ConfigError(f"residual_scale = {self.residual_scale}: must be in [0, 2]")
+        if self.residual_base not in BASES:
+            raise ConfigError(f"residual_base = {self.residual_base!r}: expected one of {', '.join(sorted(BASES))}")
+        if self.residual_base != "scripted" and self.residual_scale == 0:
+            raise ConfigError(f"residual_base = {self.residual_base!r} needs residual_scale > 0 (without it the "
+                              "actor flies alone and has no base)")
         if self.residual_scale > 0 and self.init_actor == "imitation":
             raise ConfigError("residual_scale > 0 with init_actor = 'imitation': the clone imitates the whole "
                               "scripted action, not a correction to it; use init_actor = 'zero'")

@@ -1,5 +1,6 @@
 """The scripted pursuit with a hunter: when the enemy stands off, the pursuer nearest it leaves the ring to chase
-it (project choice, not in the paper; not the default). Spec: `--pursuers policies.hunting:pursuers`.
+it (project choice, not in the paper). Spec: `--pursuers hunting` (or `policies.hunting:pursuers`); the base the
+default pursuit policy corrects (`policies/pretrained/residual_hunting_pursuer.pt`, `policies.residual`).
 
 Why: the guard ring of `policies.scripted.pursuers` never leaves the PA, so an enemy that waits outside it is
 never caught. The enemy trained through the safety layer (`policies/pretrained/cotrained_safe_evader.pt`) does
@@ -7,21 +8,28 @@ exactly that: the ring times out in 36-45% of the episodes at ratios 1.4-2 (docs
 through the layer").
 
 The rule (batched, no loop over worlds):
-- Hunt when the episode is older than `WAIT_S`, the enemy is more than `STAND_OFF_M` outside the PA edge, at least
-  `MIN_TEAM` pursuers are alive, and the speed ratio is at most `MAX_RATIO`.
+- Hunt when the episode is older than `WAIT_S`, at least `MIN_TEAM` pursuers are alive, and the enemy is more than
+  `STAND_OFF_M` outside the PA edge; a team of at least `CLOSE_TEAM` up to speed ratio `CLOSE_MAX_RATIO` already
+  hunts an enemy `CLOSE_STAND_OFF_M` out.
 - The hunter: the alive pursuer nearest the enemy (one; two from five pursuers up gave the scripted enemy a gap
   it used: on seed 3000 at ratio 1.4 capture 95.3% with two, 98.7% with one, 96.7% for the ring alone). It flies
-  a lead pursuit (the enemy's position advanced along its velocity by distance / closing speed) at full speed, with the
-  scripted pursuit's NFZ and edge rules.
+  a lead pursuit (the enemy's position advanced along its velocity by distance / closing speed) at full speed, with
+  the scripted pursuit's NFZ and edge rules.
 - The rest fly the scripted pursuit as a team without the hunter (guard posts for the smaller team).
-- Otherwise the scripted pursuit, action for action.
+- Otherwise the scripted pursuit, action for action. The rule is looked at every step: an enemy that comes back
+  within the stand-off finds the hunter back at its post.
 
-Why `MAX_RATIO` = 1.5: the hunter leaves a gap in the ring, and a fast gap-seeking enemy uses it. Without the
-limit, on seed 3000 (300 episodes per case) the hunter raised capture against the waiting enemy from 64.7 / 78.0
-/ 85.7% to 94.0 / 94.3 / 95.3% at ratios 2 / 3 / 4, but against the scripted enemy (which circles just outside
-reach and dashes through the first gap) breaches rose to 11-14% and capture fell from 97.0 / 98.7 / 99.7% to
-86.3 / 86.7 / 85.0%. At ratio 1.4 the enemy is too slow to use the gap before it closes (docs/RESULTS.md,
-"A pursuit with a hunter").
+Why these distances: the hunter leaves a gap in the ring, and the scripted enemy, which circles just outside the
+ring's reach and dashes through the first gap, uses it; the enemy that waits stays much farther out. With the ring
+alone (seed 3000, 100 episodes, after 60 s) the scripted enemy stayed 56-79 m outside the PA edge at ratio 2 and
+33-68 m at ratio 3 (10th-90th percentile), the waiting enemy 41-330 m (median 173 and 150 m). Sending the hunter at
+60 m above ratio 1.5 raised breaches by the scripted enemy to 11-14% (capture 85-87% against 97-99.7% for the
+ring); at ratio 1.4 the enemy is too slow to use the gap before it closes, except against a team of 3 (12.7%
+breaches at 60 m). Set on seed 3000 (300 episodes per case; capture against the scripted enemy / the waiting one):
+a 100 m stand-off gave 96.0 / 96.7% at ratio 2 (91% for 3 pursuers against the scripted enemy), 120 m 97.0 /
+96.7%, 160 m 97.0 / 93.0% (81% for 6 pursuers against the waiting enemy); the ring alone 97.0 / 64.7%. At ratios 3
+and 4, 120 m: 98.3 / 95.0% and 99.7 / 95.0% (ring 98.7 / 78.0% and 99.7 / 85.7%); at 1.4 (60 m from 4 pursuers,
+120 m for 3): 98.7 / 98.7%. Held-out figures: docs/RESULTS.md, "A pursuit with a hunter".
 """
 
 from __future__ import annotations
@@ -35,10 +43,12 @@ from sim.world import World
 from policies import scripted
 from policies.scripted import _avoid_nfz, _keep_inside, _lead_point, _nfz_brake, _unit
 
-WAIT_S = 60.0            # episode time before anyone hunts (s)
-STAND_OFF_M = 60.0       # the enemy is this far outside the PA edge (m)
-MIN_TEAM = 4             # alive pursuers needed to spare a hunter
-MAX_RATIO = 1.5          # enemy / pursuer max speed up to which the pursuers hunt
+WAIT_S = 60.0             # episode time before anyone hunts (s)
+STAND_OFF_M = 120.0       # the enemy is this far outside the PA edge (m) ...
+CLOSE_STAND_OFF_M = 60.0  # ... or this far, for a team of at least CLOSE_TEAM up to speed ratio CLOSE_MAX_RATIO
+CLOSE_TEAM = 4
+CLOSE_MAX_RATIO = 1.5     # enemy / pursuer max speed
+MIN_TEAM = 3              # alive pursuers needed to spare a hunter
 
 
 def hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
@@ -49,8 +59,10 @@ def hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
     enemy = world.pos_m[:, -1]
     outside_m = np.linalg.norm(enemy - world.pa_center_m, axis=1) - world.pa_radius_m
     ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
-    hunting = ((world.step * cfg.dt_s > WAIT_S) & (outside_m > STAND_OFF_M) & (n >= MIN_TEAM)
-               & world.alive[:, -1] & (ratio <= MAX_RATIO))
+    close = (ratio <= CLOSE_MAX_RATIO) & (n >= CLOSE_TEAM)
+    stand_off_m = np.where(close, CLOSE_STAND_OFF_M, STAND_OFF_M)
+    hunting = ((world.step * cfg.dt_s > WAIT_S) & (outside_m > stand_off_m) & (n >= MIN_TEAM)
+               & world.alive[:, -1])
     dist = np.where(alive, np.linalg.norm(world.pos_m[:, :U] - enemy[:, None], axis=-1), np.inf)
     rank = dist.argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
     return alive & (rank == 0) & hunting[:, None]

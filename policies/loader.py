@@ -2,11 +2,14 @@
 
 Specs:
 - `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
+- `hunting` (pursuers only): the scripted pursuit with a hunter sent after an enemy that stands off
+  (`policies.hunting.pursuers`);
 - `module:function`: any importable callable `fn(world, cfg) -> [B, A, 2]`;
 - a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
 - `pretrained`: the shipped checkpoint for that side under `policies/pretrained/` (`PRETRAINED`): for the pursuers
-  the residual GM-TD3 policy (level with the scripted pursuit on paired held-out episodes at every speed ratio,
-  docs/RESULTS.md, Learning); no enemy is shipped as a default (the scripted enemy is the reference);
+  the residual GM-TD3 policy on the hunting base (level with `hunting` on paired held-out episodes, and so well
+  ahead of the ring of `scripted` against the enemies that wait outside it; docs/RESULTS.md, Learning); no enemy is
+  shipped as a default (the scripted enemy is the reference);
 - `SPEC+safety` (enemy only): the enemy SPEC flown through the safety layer of `policies.safety` (it keeps the
   enemy's action unless that leaves no way to stay clear of the battlefield edge and the NFZs), e.g.
   `policies/pretrained/cotrained_evader.pt+safety`.
@@ -22,7 +25,7 @@ from sim.config import ScenarioConfig
 from sim.policy import Policy
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
+PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_hunting_pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
 SIDES = ("pursuers", "evader")
 SAFETY_SUFFIX = "+safety"
 
@@ -54,11 +57,16 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     if spec == "scripted":
         from policies import scripted
         policy = scripted.pursuers if side == "pursuers" else scripted.evader
+    elif spec == "hunting":
+        if side != "pursuers":
+            raise PolicySpecError("policy 'hunting' is a pursuit (policies.hunting); the enemy has none")
+        from policies import hunting
+        policy = hunting.pursuers
     elif ":" in spec:
         policy = _import_callable(spec)
     else:
-        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'pretrained', a checkpoint path nor "
-                              f"'module:function'")
+        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'pretrained', a checkpoint "
+                              f"path nor 'module:function'")
     if safety:
         from policies.safety import shielded
         return shielded(policy)

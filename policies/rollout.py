@@ -2,7 +2,7 @@
 workers gives the same transitions, fitness and outcomes, bit for bit.
 
 World w of a generation is the work item (group, episode). Group g < G is pursuer actor g (the population, then
-the TD3 actor); group G is the scripted demonstration. Each world's scenario draw and its exploration noise come
+the TD3 actor); group G is the scripted demonstration (the residual base's pursuit). Each world's scenario draw and its exploration noise come
 from generators seeded by (run seed, generation, group, episode) alone (`world_seeds`), as `sim.evaluate` seeds
 episode i of seed S by (S, i). Actors run through `stacked_layers_forward` with every group's rows padded to one
 block of at least two rows: measured here, a row's result of that batched matmul does not depend on the other
@@ -30,6 +30,7 @@ from sim.world import World
 from policies import scripted
 from policies.checkpoint import action_scale
 from policies.networks import ActorLayout, stacked_layers_forward, unflatten
+from policies.residual import base_pursuit
 from policies.safety import safe_evader_action
 
 TRANSITION_KEYS = ("obs", "act", "rew", "nxt", "term")
@@ -55,6 +56,8 @@ class RolloutPlan:
                                                # set (`scripted_evader_share`); None: none
     residual_scale: float = 0.0   # > 0: pursuer actors correct the scripted pursuit (`ActorPolicy`); the
                                   # transitions keep the actor's own (noisy, clipped) output as the action
+    residual_base: str = "scripted"  # the pursuit the residual actors correct and the demonstrations fly
+                                     # (`policies.residual`)
     evader_safety: bool = False   # the enemy actor flies through `policies.safety`'s layer; its transitions keep
                                   # the action it flew
 
@@ -111,7 +114,7 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
         act[:, :U] = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
         if demo.any():
-            act[demo, :U] = scripted.pursuers(env.world.index(demo).read_only(), sc)[:, :U] / scale
+            act[demo, :U] = base_pursuit(plan.residual_base)(env.world.index(demo).read_only(), sc)[:, :U] / scale
         step_noise = noise[:, min(steps, T)]
         act[:, :U] += noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U]
         if enemy is None:
@@ -130,7 +133,7 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         if plan.residual_scale:
             flown = act.copy()          # the demonstrations' rows already hold the scripted action
             if (~demo).any():
-                base = scripted.pursuers(env.world.index(~demo).read_only(), sc)[:, :U] / scale
+                base = base_pursuit(plan.residual_base)(env.world.index(~demo).read_only(), sc)[:, :U] / scale
                 flown[~demo, :U] = np.clip(base + plan.residual_scale * act[~demo, :U], -1.0, 1.0)
             act[demo, :U] = 0.0         # as a correction, a demonstration's action is none
         nxt, rew, term, _, info = env.step(flown.astype(np.float64) * scale)

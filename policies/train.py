@@ -195,7 +195,7 @@ class Trainer:
                            evader=None if evader is None else actor_to_flat(evader).detach().clone(),
                            evader_noisy=self.enemy is not None, seed_group=seed_group,
                            scripted_evader=scripted_evader, residual_scale=cfg.residual_scale,
-                           evader_safety=evader is not None and self.evader_safety)
+                           residual_base=cfg.residual_base, evader_safety=evader is not None and self.evader_safety)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -391,7 +391,8 @@ class Trainer:
         cfg = self.cfg
         ratios = tuple(dict.fromkeys(cfg.speed_ratios)) or (self.scenario.speed_ratio,)  # a repeated ratio once
         candidates = self.candidates()
-        policies = {name: ckpt.ActorPolicy(actor, residual_scale=cfg.residual_scale)
+        policies = {name: ckpt.ActorPolicy(actor, residual_scale=cfg.residual_scale,
+                                               residual_base=cfg.residual_base)
                     for name, actor in candidates.items()}
         if cfg.validation_rule == "vs_scripted":
             policies["scripted"] = scripted.pursuers
@@ -464,12 +465,13 @@ class Trainer:
         for name, actor in self.candidates().items():
             paths[name] = ckpt.save(out / f"pursuer_{name}.pt",
                                     ckpt.actor_payload(actor, "pursuer", self.scenario, {**meta, "candidate": name},
-                                                       self.cfg.residual_scale))
+                                                       self.cfg.residual_scale,
+                                                       residual_base=self.cfg.residual_base))
         if champion is not None:
             name, actor, scores = champion
             paths["pursuer"] = ckpt.save(out / "pursuer.pt", ckpt.actor_payload(
                 actor, "pursuer", self.scenario, {**meta, "candidate": name, "validation": scores},
-                self.cfg.residual_scale))
+                self.cfg.residual_scale, residual_base=self.cfg.residual_base))
         if self.enemy is not None:
             paths["evader"] = ckpt.save(out / "evader.pt", ckpt.actor_payload(self.enemy.actor, "evader",
                                                                                 self.scenario, meta,

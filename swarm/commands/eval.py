@@ -18,7 +18,7 @@ def register(subparsers) -> None:
                     "overall and per team size. Episode i of seed S is the same whatever the batch size.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
-                   help="scripted | pretrained | PATH.pt | module:function (default: the shipped policy if "
+                   help="scripted | hunting | pretrained | PATH.pt | module:function (default: the shipped policy if "
                         "there is one, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
                    help="scripted | PATH.pt | module:function; append +safety to fly it through the enemy's safety "

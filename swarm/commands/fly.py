@@ -23,7 +23,7 @@ def register(subparsers) -> None:
                     "fatal error puts every vehicle in hold (LOITER) before exiting.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     p.add_argument("--policy", default=None, metavar="SPEC",
-                   help="scripted | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
+                   help="scripted | hunting | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--connect", action="append", metavar="URL", help="one vehicle's connection string")
     where.add_argument("--sitl", type=int, metavar="N", help="start a SITL with N pursuers and fly it")

@@ -4,20 +4,25 @@ stands off, then the nearest pursuer chases it while the rest guard, and it catc
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from policies import hunting, scripted
-from policies.loader import PRETRAINED_DIR, load_policy
+from policies.loader import PRETRAINED_DIR, PolicySpecError, load_policy
 from sim.config import ScenarioConfig
 from sim.evaluate import episode_worlds, run_episodes
 from sim.world import Outcome, World
 
 
-def _standing_off(cfg: ScenarioConfig, batch: int, n_pursuers: int, step: int) -> World:
-    """Worlds at episode step `step` with `n_pursuers` alive and the enemy 150 m east of the PA centre."""
+def _standing_off(cfg: ScenarioConfig, batch: int, n_pursuers: int, step: int, outside_m: float = 120.0) -> World:
+    """Worlds at episode step `step` with `n_pursuers` alive and the enemy `outside_m` outside the PA edge, on
+    the side of the PA toward the battlefield centre (so it is inside the battlefield)."""
     world = episode_worlds(cfg.replace(n_pursuers_min=n_pursuers, n_pursuers_max=n_pursuers), 4, 0, batch)
+    inward = np.array([cfg.width_m / 2, cfg.height_m / 2]) - world.pa_center_m
+    inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-9)
+    inward[np.linalg.norm(inward, axis=1) < 0.5] = (1.0, 0.0)          # a PA at the centre
     pos = world.pos_m.copy()
-    pos[:, -1] = world.pa_center_m + (150.0, 0.0)
-    pos[:, -1] = np.clip(pos[:, -1], 5.0, cfg.width_m - 5.0)
+    pos[:, -1] = world.pa_center_m + (world.pa_radius_m + outside_m)[:, None] * inward
+    assert (pos[:, -1] > 0).all() and (pos[:, -1] < (cfg.width_m, cfg.height_m)).all()
     return world.replace(pos_m=pos, step=np.full(batch, step))
 
 
@@ -25,18 +30,22 @@ def test_it_is_the_scripted_pursuit_until_the_enemy_stands_off():
     cfg = ScenarioConfig()
     early = _standing_off(cfg, 8, 5, step=int(hunting.WAIT_S / cfg.dt_s) - 1).read_only()
     np.testing.assert_array_equal(hunting.pursuers(early, cfg), scripted.pursuers(early, cfg))
-    fast = ScenarioConfig(speed_ratio=2.0)        # above MAX_RATIO nobody hunts
-    late = _standing_off(fast, 8, 5, step=400).read_only()
-    assert not hunting.hunters(late, fast).any()
-    np.testing.assert_array_equal(hunting.pursuers(late, fast), scripted.pursuers(late, fast))
+    fast = ScenarioConfig(speed_ratio=2.0)        # above CLOSE_MAX_RATIO only an enemy STAND_OFF_M out is hunted
+    near = _standing_off(fast, 8, 5, step=400, outside_m=hunting.STAND_OFF_M - 10).read_only()
+    assert not hunting.hunters(near, fast).any()
+    np.testing.assert_array_equal(hunting.pursuers(near, fast), scripted.pursuers(near, fast))
+    far = _standing_off(fast, 8, 5, step=400, outside_m=hunting.STAND_OFF_M + 10).read_only()
+    assert (hunting.hunters(far, fast).sum(axis=1) == 1).all()
 
 
 def test_the_nearest_pursuer_hunts_and_the_rest_guard_as_a_smaller_team():
     cfg = ScenarioConfig(n_nfz=0)
-    for team, n_hunters in ((3, 0), (4, 1), (5, 1), (6, 1)):
-        world = _standing_off(cfg, 6, team, step=400).read_only()
+    between = (hunting.CLOSE_STAND_OFF_M + hunting.STAND_OFF_M) / 2      # 90 m: close enough for 4 up, not for 3
+    for team, outside_m, n_hunters in ((2, 200.0, 0), (3, between, 0), (3, 200.0, 1), (4, between, 1),
+                                       (5, between, 1), (6, between, 1)):
+        world = _standing_off(cfg, 6, team, step=400, outside_m=outside_m).read_only()
         hunt = hunting.hunters(world, cfg)
-        assert (hunt.sum(axis=1) == n_hunters).all()
+        assert (hunt.sum(axis=1) == n_hunters).all(), (team, outside_m)
         if not n_hunters:
             continue
         U = world.n_pursuer_slots
@@ -61,11 +70,18 @@ def test_the_nearest_pursuer_hunts_and_the_rest_guard_as_a_smaller_team():
 
 
 def test_hunters_catch_the_enemy_that_waits_outside_the_ring():
-    """The enemy trained through the safety layer waits outside the ring: on these episodes the ring alone
-    captured 61% (seed 3000, 300 episodes), with a hunter 92%."""
+    """The enemy trained through the safety layer waits outside the ring: on these episodes (seed 3000, 300
+    episodes) the ring alone captured 61% at ratio 1.4, with a hunter 98.7%."""
     cfg = ScenarioConfig()
     enemy = load_policy(str(PRETRAINED_DIR / "cotrained_safe_evader.pt"), cfg, "evader")
     ring = run_episodes(cfg, scripted.pursuers, enemy, 80, 3000)["outcome"]
     hunt = run_episodes(cfg, hunting.pursuers, enemy, 80, 3000)["outcome"]
     assert (hunt == Outcome.CAPTURED).mean() >= (ring == Outcome.CAPTURED).mean() + 0.15
     assert (hunt == Outcome.BREACHED).sum() <= 2
+
+
+def test_hunting_is_a_pursuer_spec():
+    cfg = ScenarioConfig()
+    assert load_policy("hunting", cfg, "pursuers") is hunting.pursuers
+    with pytest.raises(PolicySpecError, match="the enemy has none"):
+        load_policy("hunting", cfg, "evader")

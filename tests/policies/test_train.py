@@ -266,6 +266,41 @@ def test_residual_config_errors():
         tiny(residual_scale=0.5, init_actor="imitation")
 
 
+def test_residual_base_errors():
+    with pytest.raises(ConfigError, match="residual_base = 'guard'"):
+        tiny(residual_scale=0.5, init_actor="zero", residual_base="guard")
+    with pytest.raises(ConfigError, match="needs residual_scale > 0"):
+        tiny(residual_base="hunting")
+
+
+def test_a_residual_on_the_hunting_base_flies_it_and_its_checkpoint_says_so(tmp_path):
+    """A zero actor on the hunting base flies the hunting pursuit (which differs from the scripted one where a
+    hunter is out); the base travels in the rollout plan and the checkpoint."""
+    from policies import hunting, scripted
+    from tests.policies.test_hunting import _standing_off
+    cfg = tiny(evader="scripted", init_actor="zero", residual_scale=0.5, residual_base="hunting", episodes=3,
+               demo_worlds=1)
+    scenario = cfg.scenario_config().replace(n_pursuers_min=5, n_pursuers_max=5)
+    world = _standing_off(scenario, 6, 5, step=400).read_only()
+    assert hunting.hunters(world, scenario).any()
+    assert not np.allclose(hunting.pursuers(world, scenario), scripted.pursuers(world, scenario))
+    trainer = Trainer(cfg)
+    actor = trainer.candidates()["elite"]
+    flown = ckpt.ActorPolicy(actor, residual_scale=0.5, residual_base="hunting")(world, scenario)
+    U = world.n_pursuer_slots
+    np.testing.assert_allclose(flown[:, :U], hunting.pursuers(world, scenario)[:, :U])
+    assert trainer.rollout_plan().residual_base == "hunting"
+    train(cfg, tmp_path / "run", log=lambda s: None)
+    policy = ckpt.load_actor_policy(tmp_path / "run" / "pursuer.pt", cfg.scenario_config())
+    assert policy.residual_base == "hunting" and policy.base is hunting.pursuers
+    # a checkpoint naming a base this code does not have is refused with its path
+    payload = ckpt.load(tmp_path / "run" / "pursuer.pt", kind="actor")
+    payload["residual_base"] = "guard"
+    ckpt.save(tmp_path / "odd.pt", payload)
+    with pytest.raises(ckpt.CheckpointError, match="odd.pt: residual base 'guard'"):
+        ckpt.load_actor_policy(tmp_path / "odd.pt", cfg.scenario_config())
+
+
 def test_evader_safety_flies_the_enemy_through_the_layer_and_is_saved(tmp_path):
     from policies.rollout import fly
     from sim.world import Outcome

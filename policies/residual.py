@@ -1,0 +1,24 @@
+"""The scripted pursuits a residual pursuer actor can correct (project choice, not in the paper).
+
+A residual actor's action is clip(base / limits + residual_scale x actor, -1, 1) x limits (`ActorPolicy`), so a zero
+actor flies its base exactly. The base is named in the training config (`residual_base`) and in the checkpoint, so
+a checkpoint always flies on the base it was trained on:
+- `scripted`: the guard-and-intercept pursuit of `policies.scripted.pursuers`;
+- `hunting`: the same with a hunter sent after an enemy that stands off (`policies.hunting.pursuers`).
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from policies import hunting, scripted
+
+BASES: dict[str, Callable] = {"scripted": scripted.pursuers, "hunting": hunting.pursuers}
+
+
+def base_pursuit(name: str) -> Callable:
+    """The base pursuit `fn(world, cfg) -> [B, A, 2]` called `name`; ValueError naming the choices otherwise."""
+    try:
+        return BASES[name]
+    except KeyError:
+        raise ValueError(f"residual base {name!r}: must be one of {sorted(BASES)}") from None
