@@ -87,8 +87,8 @@ def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
 def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None,
                   residual_scale: float = 0.0, safety_layer: bool = False, residual_base: str = "scripted") -> dict:
     """`residual_scale` > 0: the actor is a correction on the pursuit `residual_base` (`policies.residual`);
-    `safety_layer`: an enemy actor
-    trained through `policies.safety`'s layer, and flown through it wherever it is loaded (`ActorPolicy`)."""
+    `safety_layer`: an enemy actor trained through `policies.safety`'s layer, and flown through it wherever it is
+    loaded (`ActorPolicy`)."""
     return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
             "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
             "meta": meta or {}, "residual_scale": float(residual_scale), "safety_layer": bool(safety_layer),

@@ -75,8 +75,9 @@ class TrainConfig:
                              "'imitation' (behaviour cloning of the scripted pursuit first, policies.imitation, "
                              "settings in [imitation]), 'zero' (random layers, a zero last layer: the actor "
                              "outputs 0, the start for `residual_scale`) or the PATH of an actor checkpoint")
-    residual_scale: float = _h(0.0, "not in the paper: > 0 makes the pursuer actor a correction on the scripted "
-                                    "pursuit, action = clip(scripted + residual_scale x actor) in tanh units; the "
+    residual_scale: float = _h(0.0, "not in the paper: > 0 makes the pursuer actor a correction on a scripted "
+                                    "pursuit (`residual_base`), action = clip(base + residual_scale x actor) in "
+                                    "tanh units; the "
                                     "checkpoints carry it (0: the actor's action alone, as in the paper)")
     residual_base: str = _h("scripted", "not in the paper: the pursuit a residual actor corrects, one of "
                                         "policies.residual.BASES: 'scripted' (policies.scripted) or 'hunting' "

@@ -3,7 +3,8 @@
 - Fig. 19 analogue: training success rate (captures among all learner episodes of a generation, smoothed)
   against training episodes.
 - Fig. 20 analogue: capture rate of each run's shipped actor against the enemy/pursuer speed ratio, on held-out
-  evaluation seeds, with the scripted pursuit baseline; counts pooled over training seeds, 95% Wilson intervals.
+  evaluation seeds, with the scripted pursuit baseline (and the residual runs' base, where that is another
+  pursuit); counts pooled over training seeds, 95% Wilson intervals.
 Writes PNG plots and a markdown table into `out_dir` (docs/ by default). Trained runs are cached in `runs_dir`
 (a run whose config matches and that finished is not trained again).
 """
@@ -24,6 +25,7 @@ import numpy as np
 from sim.evaluate import Rate, evaluate
 from policies import checkpoint as ckpt
 from policies import scripted
+from policies.residual import base_pursuit
 from policies.config import TrainConfig
 from policies.train import METRICS_FILE, train
 
@@ -90,16 +92,20 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
                 cell[1] += rep.defended.count
                 cell[2] += rep.episodes
                 log(f"  {algo} s{seed} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
-    baseline = {}
-    for ratio in exp.speed_ratios:
-        sc = scenario.replace(speed_ratio=ratio)
-        n = exp.eval_episodes * len(exp.seeds)
-        rep = evaluate(sc, scripted.pursuers, _evader(exp, None, sc), n, exp.eval_seed)
-        baseline[ratio] = [rep.success.count, rep.defended.count, rep.episodes]
-        log(f"  scripted ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+    # the scripted pursuit, and the residual runs' base where that is another one (policies.residual)
+    names = dict.fromkeys(["scripted", base.residual_base if base.residual_scale > 0 else "scripted"])
+    baselines: dict[str, dict[float, list[int]]] = {}
+    for name in names:
+        cells = baselines[f"{name} baseline"] = {}
+        for ratio in exp.speed_ratios:
+            sc = scenario.replace(speed_ratio=ratio)
+            n = exp.eval_episodes * len(exp.seeds)
+            rep = evaluate(sc, base_pursuit(name), _evader(exp, None, sc), n, exp.eval_seed)
+            cells[ratio] = [rep.success.count, rep.defended.count, rep.episodes]
+            log(f"  {name} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
     _plot_curves(curves, out_dir / "fig19_success_vs_episodes.png")
-    _plot_ratios(rates, baseline, exp.speed_ratios, out_dir / "fig20_success_vs_speed_ratio.png")
-    table = _table(exp, rates, baseline, wall, scenario)
+    _plot_ratios(rates, baselines, exp.speed_ratios, out_dir / "fig20_success_vs_speed_ratio.png")
+    table = _table(exp, rates, baselines, wall, scenario)
     path = out_dir / "EXPERIMENT_PAPER.md"
     path.write_text(table)
     return path
@@ -144,19 +150,19 @@ def _plot_curves(curves: dict, path: Path) -> None:
     plt.close(fig)
 
 
-def _plot_ratios(rates: dict, baseline: dict, ratios: tuple, path: Path) -> None:
+def _plot_ratios(rates: dict, baselines: dict, ratios: tuple, path: Path) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    series = {**rates, "scripted baseline": baseline}
+    series = {**rates, **baselines}
     for name, cells in series.items():
         r = [Rate.of(cells[x][0], cells[x][2]) for x in ratios]
         y = np.array([c.rate for c in r]) * 100
         err = np.array([[c.rate - c.ci95[0], c.ci95[1] - c.rate] for c in r]).T * 100
         ax.errorbar(ratios, y, yerr=err, marker="o", capsize=3, label=name,
-                    linestyle="--" if name == "scripted baseline" else "-")
+                    linestyle="--" if name in baselines else "-")
     ax.set_xlabel("enemy / pursuer maximum speed")
     ax.set_ylabel("capture rate (%), 95% Wilson")
     ax.set_title("Capture rate vs speed ratio (cf. paper Fig. 20)")
@@ -168,7 +174,7 @@ def _plot_ratios(rates: dict, baseline: dict, ratios: tuple, path: Path) -> None
     plt.close(fig)
 
 
-def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict, scenario) -> str:
+def _table(exp: ExperimentConfig, rates: dict, baselines: dict, wall: dict, scenario) -> str:
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# The paper's comparison on our world (`swarm experiment paper`)",
@@ -185,7 +191,7 @@ def _table(exp: ExperimentConfig, rates: dict, baseline: dict, wall: dict, scena
         "| policy | mean training wall time | " + " | ".join(f"ratio {r}: capture / defended" for r in exp.speed_ratios) + " |",
         "|---|---|" + "---|" * len(exp.speed_ratios),
     ]
-    for name, cells in {**rates, "scripted baseline": baseline}.items():
+    for name, cells in {**rates, **baselines}.items():
         t = f"{np.mean(wall[name]) / 60:.1f} min" if name in wall and wall[name] else "-"
         row = [f"{_pct(Rate.of(cells[r][0], cells[r][2]))} / {_pct(Rate.of(cells[r][1], cells[r][2]))}"
                for r in exp.speed_ratios]

@@ -1,12 +1,12 @@
 """One generation's rollout as a pure function of its plan and a slice of its worlds: any split of the worlds over
 workers gives the same transitions, fitness and outcomes, bit for bit.
 
-World w of a generation is the work item (group, episode). Group g < G is pursuer actor g (the population, then
-the TD3 actor); group G is the scripted demonstration (the residual base's pursuit). Each world's scenario draw and its exploration noise come
-from generators seeded by (run seed, generation, group, episode) alone (`world_seeds`), as `sim.evaluate` seeds
-episode i of seed S by (S, i). Actors run through `stacked_layers_forward` with every group's rows padded to one
-block of at least two rows: measured here, a row's result of that batched matmul does not depend on the other
-rows, which `nn.Linear` on a few rows does not promise. Transitions come back as bulk arrays keyed by
+World w of a generation is the work item (group, episode). Group g < G is pursuer actor g (the population, then the
+TD3 actor); group G is the scripted demonstration (the residual base's pursuit). Each world's scenario draw and its
+exploration noise come from generators seeded by (run seed, generation, group, episode) alone (`world_seeds`), as
+`sim.evaluate` seeds episode i of seed S by (S, i). Actors run through `stacked_layers_forward` with every group's
+rows padded to one block of at least two rows: measured here, a row's result of that batched matmul does not depend
+on the other rows, which `nn.Linear` on a few rows does not promise. Transitions come back as bulk arrays keyed by
 (step, world, agent); `merge` puts the parts of any split back into that order, the order one worker produces.
 
     plan = RolloutPlan(...)                      # weights and work items of one generation

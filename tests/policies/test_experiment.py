@@ -17,3 +17,12 @@ def test_tiny_experiment_writes_plots_and_table(tmp_path):
     messages = []
     run_experiment(exp, log=messages.append)
     assert any("reusing" in m for m in messages)
+
+
+def test_a_residual_experiment_on_the_hunting_base_reports_both_baselines(tmp_path):
+    train = {k: v for k, v in TINY.items() if k != "episodes"}
+    train.update(residual_scale=0.1, residual_base="hunting", init_actor="zero")
+    exp = ExperimentConfig(seeds=(0,), episodes=3, eval_episodes=2, speed_ratios=(2.0,), algos=("td3",),
+                           train=train, out_dir=str(tmp_path / "docs"), runs_dir=str(tmp_path / "runs"))
+    text = run_experiment(exp, log=lambda s: None).read_text()
+    assert "| td3 |" in text and "| scripted baseline |" in text and "| hunting baseline |" in text
