@@ -77,8 +77,8 @@ class TrainConfig:
                              "outputs 0, the start for `residual_scale`) or the PATH of an actor checkpoint")
     residual_scale: float = _h(0.0, "not in the paper: > 0 makes the pursuer actor a correction on a scripted "
                                     "pursuit (`residual_base`), action = clip(base + residual_scale x actor) in "
-                                    "tanh units; the "
-                                    "checkpoints carry it (0: the actor's action alone, as in the paper)")
+                                    "tanh units; the checkpoints carry it (0: the actor's action alone, as in the "
+                                    "paper)")
     residual_base: str = _h("scripted", "not in the paper: the pursuit a residual actor corrects, one of "
                                         "policies.residual.BASES: 'scripted' (policies.scripted) or 'hunting' "
                                         "(policies.hunting: a hunter goes after an enemy that stands off); the "

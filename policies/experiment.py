@@ -93,7 +93,7 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
                 cell[2] += rep.episodes
                 log(f"  {algo} s{seed} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
     # the scripted pursuit, and the residual runs' base where that is another one (policies.residual)
-    names = dict.fromkeys(["scripted", base.residual_base if base.residual_scale > 0 else "scripted"])
+    names = dict.fromkeys(["scripted", base.residual_base])   # (the config allows another base only with a scale)
     baselines: dict[str, dict[float, list[int]]] = {}
     for name in names:
         cells = baselines[f"{name} baseline"] = {}

@@ -54,14 +54,14 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
             raise PolicySpecError(f"policy checkpoint {path} does not exist")
         from policies.checkpoint import load_actor_policy
         return load_actor_policy(path, cfg, safety=safety)   # an actor policy keeps its actor visible (training)
-    if spec == "scripted":
+    from policies.residual import BASES       # the named pursuits: 'scripted', 'hunting'
+    if spec == "scripted" and side == "evader":
         from policies import scripted
-        policy = scripted.pursuers if side == "pursuers" else scripted.evader
-    elif spec == "hunting":
+        policy = scripted.evader
+    elif spec in BASES:
         if side != "pursuers":
-            raise PolicySpecError("policy 'hunting' is a pursuit (policies.hunting); the enemy has none")
-        from policies import hunting
-        policy = hunting.pursuers
+            raise PolicySpecError(f"policy {spec!r} is a pursuit (policies.residual.BASES); the enemy has none")
+        policy = BASES[spec]
     elif ":" in spec:
         policy = _import_callable(spec)
     else:

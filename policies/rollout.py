@@ -54,7 +54,7 @@ class RolloutPlan:
                                           # trainer's `common_worlds` gives the whole population the same worlds
     scripted_evader: np.ndarray | None = None  # [B] worlds flown against the scripted enemy although `evader` is
                                                # set (`scripted_evader_share`); None: none
-    residual_scale: float = 0.0   # > 0: pursuer actors correct the scripted pursuit (`ActorPolicy`); the
+    residual_scale: float = 0.0   # > 0: pursuer actors correct `residual_base` (`ActorPolicy`); the
                                   # transitions keep the actor's own (noisy, clipped) output as the action
     residual_base: str = "scripted"  # the pursuit the residual actors correct and the demonstrations fly
                                      # (`policies.residual`)
@@ -92,6 +92,7 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     scripted_enemy = (np.zeros(B, bool) if plan.scripted_evader is None or plan.evader is None
                       else np.asarray(plan.scripted_evader, bool)[ids])
     scale = action_scale(sc)
+    base = base_pursuit(plan.residual_base)   # the demonstrations' pursuit and the residual actors' base
     seed_group = plan.group if plan.seed_group is None else plan.seed_group
     rngs = [world_seeds(plan.seed, plan.generation, int(seed_group[i]), int(plan.episode[i])) for i in ids]
     world = World.concat([sample_worlds(sc, r, 1) for r, _ in rngs])
@@ -114,7 +115,7 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
         act[:, :U] = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
         if demo.any():
-            act[demo, :U] = base_pursuit(plan.residual_base)(env.world.index(demo).read_only(), sc)[:, :U] / scale
+            act[demo, :U] = base(env.world.index(demo).read_only(), sc)[:, :U] / scale
         step_noise = noise[:, min(steps, T)]
         act[:, :U] += noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U]
         if enemy is None:
@@ -133,8 +134,8 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         if plan.residual_scale:
             flown = act.copy()          # the demonstrations' rows already hold the scripted action
             if (~demo).any():
-                base = base_pursuit(plan.residual_base)(env.world.index(~demo).read_only(), sc)[:, :U] / scale
-                flown[~demo, :U] = np.clip(base + plan.residual_scale * act[~demo, :U], -1.0, 1.0)
+                base_act = base(env.world.index(~demo).read_only(), sc)[:, :U] / scale
+                flown[~demo, :U] = np.clip(base_act + plan.residual_scale * act[~demo, :U], -1.0, 1.0)
             act[demo, :U] = 0.0         # as a correction, a demonstration's action is none
         nxt, rew, term, _, info = env.step(flown.astype(np.float64) * scale)
         acting = info["acting"]
