@@ -20,7 +20,8 @@ from policies.residual import BASES
 from policies.td3 import TD3Config
 
 ALGOS = ("td3", "ga-td3", "gm-td3")
-VALIDATION_RULES = ("mean", "vs_scripted")
+VALIDATION_RULES = ("mean", "vs_scripted", "vs_base")
+_STRING_LISTS = {"more_evaders"}   # list-valued keys whose items are strings (the other lists hold numbers)
 
 
 def _h(default: Any, doc: str) -> Any:
@@ -58,6 +59,10 @@ class TrainConfig:
                                            "every group's episodes flown against the scripted enemy instead, so the "
                                            "pursuers learn against both (a co-trained enemy learns from its own "
                                            "episodes); validation then flies against both")
+    more_evaders: tuple = _h((), "not in the paper: further frozen enemy actor checkpoints (PATH, or PATH+safety to "
+                                 "fly one through the safety layer) that take turns with `evader` (a PATH too) over "
+                                 "the worlds not flown against the scripted enemy, world by world; validation flies "
+                                 "against each")
     evader_safety: bool = _h(False, "not in the paper: the enemy actor (co-trained, or a frozen checkpoint) flies "
                                     "through the safety layer of policies.safety in training and validation (the "
                                     "enemy's transitions keep the action it flew); a co-trained evader.pt records "
@@ -68,7 +73,8 @@ class TrainConfig:
     validation_candidates: int = _h(1, "population ranks (fittest first) validated besides the TD3 actor")
     validation_rule: str = _h("mean", "how the validation picks the shipped actor: 'mean' (highest mean capture rate "
                                       "over the ratios) or 'vs_scripted' (not in the paper: the largest worst-ratio "
-                                      "margin of capture rate over the scripted pursuit on the same episodes)")
+                                      "margin of capture rate over the scripted pursuit on the same episodes) or 'vs_base' "
+                                      "(the same margin over the residual's base, `residual_base`)")
     validation_seed: int = _h(10_000, "seed of the validation episodes (held out from training and from test seeds)")
     torch_threads: int = _h(1, "torch intra-op threads (1 measured fastest on 2 shared cores)")
     init_actor: str = _h("", "not in the paper: where the TD3 actor and every individual start: '' (random), "
@@ -103,6 +109,14 @@ class TrainConfig:
         if self.evader_safety and self.evader == "scripted":
             raise ConfigError("evader_safety needs evader = 'td3' or the PATH of a frozen enemy actor (the scripted "
                               "enemy keeps clear of the edge and the NFZs by itself)")
+        if self.more_evaders:
+            if self.evader in ("td3", "scripted"):
+                raise ConfigError(f"more_evaders needs evader = the PATH of a frozen enemy actor (not {self.evader!r}): "
+                                  "the frozen enemies take turns over the worlds")
+            for spec in self.more_evaders:
+                if not isinstance(spec, str) or spec in ("td3", "scripted"):
+                    raise ConfigError(f"more_evaders entry {spec!r}: must be the PATH of a frozen enemy actor "
+                                      "checkpoint (PATH+safety: flown through the safety layer)")
         if self.validation_rule not in VALIDATION_RULES:
             raise ConfigError(f"validation_rule = {self.validation_rule!r}: expected one of {', '.join(VALIDATION_RULES)}")
         if not 0.0 <= self.residual_scale <= 2.0:
@@ -180,8 +194,9 @@ def _typed(kind: type, data: dict, where: str, skip: tuple[str, ...] = ()) -> An
         if default is dataclasses.MISSING:
             continue
         if isinstance(default, tuple):
-            if not isinstance(value, (list, tuple)) or not all(isinstance(v, (int, float)) for v in value):
-                raise ConfigError(f"{where}: {name} = {value!r}: expected a list of numbers")
+            item, what = (str, "strings") if name in _STRING_LISTS else ((int, float), "numbers")
+            if not isinstance(value, (list, tuple)) or not all(isinstance(v, item) for v in value):
+                raise ConfigError(f"{where}: {name} = {value!r}: expected a list of {what}")
             continue
         ok = (isinstance(value, bool) if isinstance(default, bool)
               else isinstance(value, (int, float)) and not isinstance(value, bool) if isinstance(default, float)
@@ -192,7 +207,7 @@ def _typed(kind: type, data: dict, where: str, skip: tuple[str, ...] = ()) -> An
     def cast(k: str, v: Any) -> Any:
         default = fields[k].default
         if isinstance(default, tuple):
-            return tuple(float(x) for x in v)
+            return tuple(v) if k in _STRING_LISTS else tuple(float(x) for x in v)
         return float(v) if isinstance(default, float) else v
 
     return kind(**{k: cast(k, v) for k, v in data.items()})

@@ -1,6 +1,7 @@
 """The scripted pursuit with a hunter: when the enemy stands off, the pursuer nearest it leaves the ring to chase
 it (project choice, not in the paper). Spec: `--pursuers hunting` (or `policies.hunting:pursuers`); the base the
-default pursuit policy corrects (`policies/pretrained/residual_hunting_pursuer.pt`, `policies.residual`).
+default pursuit policies correct (`policies/pretrained/residual_hunting_three_enemies_pursuer.pt`, the default,
+and `residual_hunting_pursuer.pt`; `policies.residual`).
 
 Why: the guard ring of `policies.scripted.pursuers` never leaves the PA, so an enemy that waits outside it is
 never caught. The enemy trained through the safety layer (`policies/pretrained/cotrained_safe_evader.pt`) does

@@ -7,9 +7,9 @@ Specs:
 - `module:function`: any importable callable `fn(world, cfg) -> [B, A, 2]`;
 - a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
 - `pretrained`: the shipped checkpoint for that side under `policies/pretrained/` (`PRETRAINED`): for the pursuers
-  the residual GM-TD3 policy on the hunting base (level with `hunting` on paired held-out episodes, and so well
-  ahead of the ring of `scripted` against the enemies that wait outside it; docs/RESULTS.md, Learning); no enemy is
-  shipped as a default (the scripted enemy is the reference);
+  the residual GM-TD3 policy on the hunting base trained against three enemies (level with `hunting` on paired
+  held-out episodes, and so well ahead of the ring of `scripted` against the enemies that wait outside it;
+  docs/RESULTS.md, Learning); no enemy is shipped as a default (the scripted enemy is the reference);
 - `SPEC+safety` (enemy only): the enemy SPEC flown through the safety layer of `policies.safety` (it keeps the
   enemy's action unless that leaves no way to stay clear of the battlefield edge and the NFZs), e.g.
   `policies/pretrained/cotrained_evader.pt+safety`.
@@ -25,7 +25,8 @@ from sim.config import ScenarioConfig
 from sim.policy import Policy
 
 PRETRAINED_DIR = Path(__file__).resolve().parent / "pretrained"
-PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_hunting_pursuer.pt", "evader": PRETRAINED_DIR / "evader.pt"}
+PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_hunting_three_enemies_pursuer.pt",
+              "evader": PRETRAINED_DIR / "evader.pt"}
 SIDES = ("pursuers", "evader")
 SAFETY_SUFFIX = "+safety"
 

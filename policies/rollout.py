@@ -48,7 +48,8 @@ class RolloutPlan:
     episode: np.ndarray           # [B] episode index of each world within its group
     noisy_group: int              # the group flown with exploration noise (the TD3 actor)
     exploration_noise: float      # std of the Gaussian noise on tanh actions
-    evader: torch.Tensor | None   # [P] flat enemy actor (co-trained or a frozen checkpoint); None: scripted
+    evader: torch.Tensor | None   # [P] flat enemy actor (co-trained or a frozen checkpoint), or [E, P] frozen
+                                  # enemies that take turns (`evader_index`); None: scripted
     evader_noisy: bool            # the co-trained enemy explores too
     seed_group: np.ndarray | None = None  # [B] the group whose seeds a world takes (None: its own group); the
                                           # trainer's `common_worlds` gives the whole population the same worlds
@@ -58,8 +59,10 @@ class RolloutPlan:
                                   # transitions keep the actor's own (noisy, clipped) output as the action
     residual_base: str = "scripted"  # the pursuit the residual actors correct and the demonstrations fly
                                      # (`policies.residual`)
-    evader_safety: bool = False   # the enemy actor flies through `policies.safety`'s layer; its transitions keep
-                                  # the action it flew
+    evader_safety: bool | tuple = False  # the enemy actor flies through `policies.safety`'s layer (one flag, or
+                                         # one per enemy of an [E, P] `evader`); its transitions keep the action
+                                         # it flew
+    evader_index: np.ndarray | None = None  # [B] which of an [E, P] `evader` each world flies against; None: 0
 
     @property
     def n_worlds(self) -> int:
@@ -105,7 +108,14 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     env.world = world
     obs = observe(world, sc)
     pursuers = _GroupForward(plan.actors, np.repeat(group, U), G)
-    enemy = _GroupForward(plan.evader[None], np.zeros(B, np.int64), 1) if plan.evader is not None else None
+    enemy = safe_enemy = None
+    if plan.evader is not None:
+        evaders = plan.evader if plan.evader.dim() == 2 else plan.evader[None]
+        enemy_of = (np.zeros(B, np.int64) if plan.evader_index is None
+                    else np.asarray(plan.evader_index, np.int64)[ids])
+        enemy = _GroupForward(evaders, enemy_of, evaders.shape[0])
+        safe_enemy = np.broadcast_to(np.asarray(plan.evader_safety, bool), (evaders.shape[0],))[enemy_of]
+        safe_enemy = safe_enemy & ~scripted_enemy
     ret = np.zeros(B)
     enemy_steps = np.zeros(B, np.int64)
     n_present = np.maximum(world.n_pursuers, 1)
@@ -126,10 +136,9 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
                 act[scripted_enemy, U] = (scripted.evader(env.world.index(scripted_enemy).read_only(), sc)[:, -1]
                                           / scale)
         np.clip(act, -1.0, 1.0, out=act)
-        if plan.evader_safety and enemy is not None and (~scripted_enemy).any():
-            learned = ~scripted_enemy
-            act[learned, U] = safe_evader_action(env.world.index(learned).read_only(), sc,
-                                                 act[learned, U] * scale) / scale
+        if enemy is not None and safe_enemy.any():
+            act[safe_enemy, U] = safe_evader_action(env.world.index(safe_enemy).read_only(), sc,
+                                                    act[safe_enemy, U] * scale) / scale
         flown = act
         if plan.residual_scale:
             flown = act.copy()          # the demonstrations' rows already hold the scripted action

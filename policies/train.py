@@ -39,6 +39,7 @@ from policies.loader import SAFETY_SUFFIX
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.replay import GeneticMemory, ReplayBuffer
+from policies.residual import base_pursuit
 from policies.rollout import TRANSITION_KEYS, RolloutPlan, fly, transfer_bytes
 from policies.td3 import TD3Agent, td3_update
 
@@ -94,6 +95,12 @@ def evader_policy(spec: str, cfg: ScenarioConfig, safety: bool = False) -> Calla
     return ckpt.load_actor_policy(spec, cfg, safety=safety)
 
 
+def _enemy_name(spec: str) -> str:
+    """'cotrained_safe_evader ' for 'policies/pretrained/cotrained_safe_evader.pt' (a validation case's prefix)."""
+    path, safety = (spec.removesuffix(SAFETY_SUFFIX), SAFETY_SUFFIX) if spec.endswith(SAFETY_SUFFIX) else (spec, "")
+    return Path(path).stem + safety + " "
+
+
 class Trainer:
     """State of one training run; `run_generation` advances it; `state_dict` makes it resumable.
 
@@ -119,6 +126,9 @@ class Trainer:
         self.frozen_evader = evader_policy(cfg.evader, self.scenario, cfg.evader_safety)
         # a frozen checkpoint trained through the layer (or named PATH+safety) flies through it here too
         self.evader_safety = cfg.evader_safety or bool(getattr(self.frozen_evader, "safety", False))
+        # further frozen enemies (`more_evaders`) take turns with the first over the worlds; each policy carries its
+        # own layer flag (PATH+safety, the checkpoint's, or evader_safety)
+        self.more_evaders = [evader_policy(spec, self.scenario, cfg.evader_safety) for spec in cfg.more_evaders]
         self.enemy = None
         self.enemy_replay = None
         if self.frozen_evader is None:
@@ -184,18 +194,24 @@ class Trainer:
                     else self.scenario.replace(speed_ratio=cfg.speed_ratios[ratio_index]))
         actors = torch.cat([self.pop, actor_to_flat(self.pursuer.actor)[None]])
         seed_group = np.where(group < self.pop.shape[0], 0, group) if cfg.common_worlds else None
-        scripted_evader = None
+        scripted_evader, n_scripted = None, 0
         if cfg.scripted_evader_share > 0:  # the first share of each group's worlds (config: evader is not scripted)
-            scripted_evader = episode - first < np.repeat([round(cfg.scripted_evader_share * n) for n in sizes],
-                                                          sizes)
+            n_scripted = np.repeat([round(cfg.scripted_evader_share * n) for n in sizes], sizes)
+            scripted_evader = episode - first < n_scripted
         evader = self.enemy.actor if self.enemy is not None else getattr(self.frozen_evader, "actor", None)
+        evader_flat = None if evader is None else actor_to_flat(evader).detach().clone()
+        evader_safety, evader_index = evader is not None and self.evader_safety, None
+        if self.more_evaders:       # [E, P] enemies, world by world in turn (config: evader is a frozen PATH)
+            frozen = [self.frozen_evader, *self.more_evaders]
+            evader_flat = torch.stack([actor_to_flat(e.actor).detach() for e in frozen])
+            evader_safety = tuple(bool(e.safety) for e in frozen)   # each loaded with its own layer flag
+            evader_index = np.maximum(episode - first - n_scripted, 0) % len(frozen)   # over each group's own worlds
         return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
                            exploration_noise=cfg.td3.exploration_noise,
-                           evader=None if evader is None else actor_to_flat(evader).detach().clone(),
-                           evader_noisy=self.enemy is not None, seed_group=seed_group,
+                           evader=evader_flat, evader_noisy=self.enemy is not None, seed_group=seed_group,
                            scripted_evader=scripted_evader, residual_scale=cfg.residual_scale,
-                           residual_base=cfg.residual_base, evader_safety=evader is not None and self.evader_safety)
+                           residual_base=cfg.residual_base, evader_safety=evader_safety, evader_index=evader_index)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -379,6 +395,10 @@ class Trainer:
         too with `scripted_evader_share`)."""
         enemy = (self.frozen_evader if self.enemy is None
                  else ckpt.ActorPolicy(self.enemy.actor, "evader", safety=self.evader_safety))
+        if self.more_evaders:       # each frozen enemy by its file name
+            enemies = {_enemy_name(spec): policy for spec, policy in
+                       zip((self.cfg.evader, *self.cfg.more_evaders), (enemy, *self.more_evaders))}
+            return enemies | ({"scripted enemy ": scripted.evader} if self.cfg.scripted_evader_share > 0 else {})
         if self.cfg.scripted_evader_share == 0:    # (the config refuses a share with evader = 'scripted')
             return {"": enemy}
         return {("td3 enemy " if self.enemy is not None else "frozen enemy "): enemy, "scripted enemy ": scripted.evader}
@@ -387,15 +407,19 @@ class Trainer:
         """The candidate with the best capture rate on validation episodes (seed `validation_seed`), at every one
         of `speed_ratios` if given (each ratio `validation_episodes`), else at the scenario's ratio. Rule 'mean':
         the highest mean capture rate; 'vs_scripted': the largest worst-ratio margin over the scripted pursuit
-        flown on the same episodes (its scores are returned as 'scripted')."""
+        flown on the same episodes (its scores are returned as 'scripted'); 'vs_base': the same over the residual's
+        base (returned as 'base (NAME)')."""
         cfg = self.cfg
         ratios = tuple(dict.fromkeys(cfg.speed_ratios)) or (self.scenario.speed_ratio,)  # a repeated ratio once
         candidates = self.candidates()
         policies = {name: ckpt.ActorPolicy(actor, residual_scale=cfg.residual_scale,
                                                residual_base=cfg.residual_base)
                     for name, actor in candidates.items()}
-        if cfg.validation_rule == "vs_scripted":
-            policies["scripted"] = scripted.pursuers
+        # the reference pursuit flown on the same episodes: the ring, or the residual's own base ('vs_base')
+        reference = {"vs_scripted": ("scripted", scripted.pursuers),
+                     "vs_base": (f"base ({cfg.residual_base})", base_pursuit(cfg.residual_base))}.get(cfg.validation_rule)
+        if reference is not None:
+            policies[reference[0]] = reference[1]
         enemies = self.validation_evaders()
         scores = {}
         for name, policy in policies.items():
@@ -409,12 +433,13 @@ class Trainer:
             scores[name] = {"success": float(np.mean([v["success"] for v in by_ratio.values()])),
                             "defended": float(np.mean([v["defended"] for v in by_ratio.values()])),
                             "by_ratio": by_ratio}
-        if cfg.validation_rule == "vs_scripted":
-            base = scores["scripted"]["by_ratio"]
+        if reference is not None:
+            margin_key = "margin_" + cfg.validation_rule        # margin_vs_scripted | margin_vs_base
+            base = scores[reference[0]]["by_ratio"]
             for name in candidates:
-                scores[name]["margin_vs_scripted"] = min(v["success"] - base[r]["success"]
-                                                         for r, v in scores[name]["by_ratio"].items())
-            key = lambda n: (scores[n]["margin_vs_scripted"], scores[n]["success"], scores[n]["defended"])
+                scores[name][margin_key] = min(v["success"] - base[r]["success"]
+                                               for r, v in scores[name]["by_ratio"].items())
+            key = lambda n: (scores[n][margin_key], scores[n]["success"], scores[n]["defended"])
         else:
             key = lambda n: (scores[n]["success"], scores[n]["defended"])
         best = max(candidates, key=key)
@@ -546,8 +571,9 @@ def _champion_summary(champion: tuple[str, Actor, dict], episodes: int) -> str:
     lines = [f"champion: {name} (validation capture, {episodes} episodes per case)"]
     for cand, score in scores.items():
         cases = ", ".join(f"{case} {v['success']:.1%}" for case, v in score["by_ratio"].items())
-        margin = (f"; worst margin over scripted {score['margin_vs_scripted']:+.1%}"
-                  if "margin_vs_scripted" in score else "")
+        margin = "".join(f"; worst margin over {what} {score[key]:+.1%}"
+                         for key, what in (("margin_vs_scripted", "scripted"), ("margin_vs_base", "the base"))
+                         if key in score)
         lines.append(f"  {cand}: mean {score['success']:.1%} ({cases}){margin}")
     return "\n".join(lines)
 

@@ -90,6 +90,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _shipped_name(spec: str) -> str:
-    """' (residual_hunting_pursuer.pt)' for the spec 'pretrained': which shipped file that is."""
+    """' (residual_hunting_three_enemies_pursuer.pt)' for the spec 'pretrained': which shipped file that is."""
     from policies.loader import PRETRAINED
     return f" ({PRETRAINED['pursuers'].name})" if spec == "pretrained" else ""

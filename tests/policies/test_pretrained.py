@@ -15,7 +15,7 @@ PRETRAINED = Path(__file__).resolve().parents[2] / "policies" / "pretrained"
 
 
 @pytest.mark.parametrize("name", ["gm_td3_pursuer.pt", "imitation_pursuer.pt", "residual_pursuer.pt",
-                                  "residual_hunting_pursuer.pt"])
+                                  "residual_hunting_pursuer.pt", "residual_hunting_three_enemies_pursuer.pt"])
 def test_committed_pursuer_loads_and_flies(name):
     cfg = ScenarioConfig(time_limit_s=20.0)
     policy = ckpt.load_actor_policy(PRETRAINED / name, cfg)   # refuses another observation spec
@@ -36,7 +36,8 @@ def test_committed_cotrained_enemy_loads_and_flies(name, safety):
 
 @pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml", "cotrained_safe.toml",
                                   "residual.toml", "residual_comparison.toml", "residual_hunting.toml",
-                                  "residual_hunting_comparison.toml"])
+                                  "residual_hunting_comparison.toml", "residual_hunting_mixed.toml",
+                                  "residual_hunting_three_enemies.toml"])
 def test_committed_training_configs_load(name):
     from policies.config import TrainConfig
     cfg = TrainConfig.load(PRETRAINED / name)
@@ -53,7 +54,9 @@ def _committed_residual(config: str) -> tuple[float, str]:
 
 
 @pytest.mark.parametrize("name, config", [("residual_pursuer.pt", "residual.toml"),
-                                          ("residual_hunting_pursuer.pt", "residual_hunting.toml")])
+                                          ("residual_hunting_pursuer.pt", "residual_hunting.toml"),
+                                          ("residual_hunting_three_enemies_pursuer.pt",
+                                           "residual_hunting_three_enemies.toml")])
 def test_committed_residual_pursuer_is_a_correction_on_its_base(name, config):
     from policies.residual import base_pursuit
     from tests.policies.test_hunting import _standing_off
@@ -75,9 +78,9 @@ def test_committed_residual_pursuer_is_a_correction_on_its_base(name, config):
 
 def test_the_default_pursuit_policy_is_the_committed_residual_one_on_the_hunting_base():
     from policies.loader import PRETRAINED as SHIPPED, default_spec, load_policy
-    assert SHIPPED["pursuers"] == PRETRAINED / "residual_hunting_pursuer.pt"
+    assert SHIPPED["pursuers"] == PRETRAINED / "residual_hunting_three_enemies_pursuer.pt"
     assert default_spec("pursuers") == "pretrained"
     assert default_spec("evader") == "scripted"           # no enemy is shipped as a default
     policy = load_policy(default_spec("pursuers"), ScenarioConfig(), "pursuers")
-    assert (policy.residual_scale, policy.residual_base) == _committed_residual("residual_hunting.toml")
+    assert (policy.residual_scale, policy.residual_base) == _committed_residual("residual_hunting_three_enemies.toml")
     assert policy.role == "pursuer"

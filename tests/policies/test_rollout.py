@@ -59,3 +59,54 @@ def test_scripted_evader_share_flies_those_worlds_against_the_scripted_enemy():
     assert np.array_equal(mixed["ret"][pop], scripted_only["ret"][pop])
     assert np.array_equal(mixed["outcome"][pop], scripted_only["outcome"][pop])
     assert len(mixed["enemy_obs"]) > 0 and not mask[mixed["enemy_world"]].any()   # it learns from its own worlds
+
+
+def _frozen_enemy(tmp_path, name: str, seed: int) -> str:
+    actor = Actor(OBS_DIM, ACTION_DIM, torch.Generator().manual_seed(seed))
+    return str(ckpt.save(tmp_path / name, ckpt.actor_payload(actor, "evader", tiny().scenario_config(), {})))
+
+
+def test_more_evaders_take_turns_and_each_world_meets_its_own_enemy(tmp_path):
+    """With two frozen enemies (the second through the safety layer) and a scripted share, every world flies as it
+    would against its own enemy alone; the validation meets each enemy by name."""
+    import dataclasses
+    first, second = _frozen_enemy(tmp_path, "a.pt", 1), _frozen_enemy(tmp_path, "b.pt", 2)
+    t = Trainer(tiny(evader=first, more_evaders=[second + "+safety"], worlds_per_individual=6, td3_worlds=2,
+                     scripted_evader_share=0.34))
+    plan = t.rollout_plan()
+    assert plan.evader.shape[0] == 2 and plan.evader_safety == (False, True)
+    own = ~plan.scripted_evader
+    for g in range(plan.n_groups):                      # the enemies alternate over each group's own worlds
+        rows = (plan.group == g) & own
+        assert list(plan.evader_index[rows]) == [i % 2 for i in range(rows.sum())]
+    mixed = fly(plan, np.arange(plan.n_worlds))
+    for k, safety in ((0, False), (1, True)):
+        alone = dataclasses.replace(plan, evader=plan.evader[k], evader_index=None, evader_safety=safety)
+        solo = fly(alone, np.arange(plan.n_worlds))
+        rows = own & (plan.evader_index == k)
+        assert rows.any()
+        assert np.array_equal(mixed["ret"][rows], solo["ret"][rows])
+        assert np.array_equal(mixed["outcome"][rows], solo["outcome"][rows])
+    # the two enemies fly differently on the same worlds (else the test above could not fail)
+    a, b = (fly(dataclasses.replace(plan, evader=plan.evader[k], evader_index=None, evader_safety=bool(k)),
+                np.arange(plan.n_worlds)) for k in (0, 1))
+    assert not np.array_equal(a["ret"][own], b["ret"][own])
+    parts = [fly(plan, ids) for ids in np.array_split(np.arange(plan.n_worlds), 3)]
+    _equal(merge(parts[::-1]), mixed)
+    assert list(t.validation_evaders()) == ["a ", "b+safety ", "scripted enemy "]
+
+
+def test_more_evaders_config_errors():
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="more_evaders needs evader"):
+        tiny(evader="td3", more_evaders=["x.pt"])
+    with pytest.raises(ConfigError, match="more_evaders entry 'scripted'"):
+        tiny(evader="x.pt", more_evaders=["scripted"])
+    with pytest.raises(ConfigError, match="expected a list of strings"):
+        TrainConfig_from({"evader": "x.pt", "more_evaders": [1.4]})
+
+
+def TrainConfig_from(train: dict):
+    from policies.config import TrainConfig
+    from tests.policies.test_train import TINY
+    return TrainConfig.from_dict({**TINY, **train})

@@ -13,7 +13,9 @@ from policies import checkpoint as ckpt
 from policies.config import TrainConfig
 from policies.evolution import EvoConfig
 from policies.networks import Actor
+from policies import scripted
 from policies.train import Trainer, train
+from sim.evaluate import evaluate
 from sim.config import ConfigError
 from sim.observe import ACTION_DIM, OBS_DIM
 
@@ -176,6 +178,23 @@ def test_vs_scripted_rule_picks_the_largest_worst_ratio_margin():
     from sim.config import ConfigError
     with pytest.raises(ConfigError, match="validation_rule"):
         tiny(validation_rule="best")
+
+
+def test_vs_base_rule_measures_the_margin_over_the_residual_base():
+    """On the hunting base the reference is the hunting pursuit, not the ring: its scores are the hunting
+    pursuit's own on the same validation episodes."""
+    from policies import hunting
+    cfg = tiny(evader="scripted", speed_ratios=[1.4], validation_candidates=1, validation_rule="vs_base",
+               residual_scale=0.1, residual_base="hunting", init_actor="zero")
+    trainer = Trainer(cfg)
+    name, actor, scores = trainer.choose_champion()
+    assert "base (hunting)" in scores and "scripted" not in scores and name in ("td3", "elite")
+    direct = evaluate(trainer.scenario.replace(speed_ratio=1.4), hunting.pursuers, scripted.evader,
+                      cfg.validation_episodes, cfg.validation_seed)
+    assert scores["base (hunting)"]["by_ratio"]["1.4"]["success"] == pytest.approx(float(direct.success.rate))
+    for cand in ("td3", "elite"):
+        assert scores[cand]["margin_vs_base"] == pytest.approx(
+            scores[cand]["by_ratio"]["1.4"]["success"] - scores["base (hunting)"]["by_ratio"]["1.4"]["success"])
 
 
 def test_validation_flies_against_both_enemies_with_a_scripted_share():
