@@ -4,7 +4,9 @@
   against training episodes.
 - Fig. 20 analogue: capture rate of each run's shipped actor against the enemy/pursuer speed ratio, on held-out
   evaluation seeds, with the scripted pursuit baseline (and the residual runs' base, where that is another
-  pursuit); counts pooled over training seeds, 95% Wilson intervals.
+  pursuit); counts pooled over training seeds, 95% Wilson intervals. With `eval_evaders`, every run and
+  baseline meets each of those enemies, one panel and one table each, and every algorithm is paired with the
+  last one (GM-TD3 by default) on the same episodes (exact McNemar p, `sim.evaluate.paired_capture`).
 Writes PNG plots and a markdown table into `out_dir` (docs/ by default). Trained runs are cached in `runs_dir`
 (a run whose config matches and that finished is not trained again).
 """
@@ -22,7 +24,8 @@ from typing import Callable
 
 import numpy as np
 
-from sim.evaluate import Rate, evaluate
+from sim.evaluate import Rate, paired_capture, run_episodes, summarise
+from sim.world import Outcome
 from policies import checkpoint as ckpt
 from policies import scripted
 from policies.residual import base_pursuit
@@ -35,7 +38,11 @@ class ExperimentConfig:
     algos: tuple = ("td3", "ga-td3", "gm-td3")
     seeds: tuple = (0, 1, 2)
     episodes: int = 3000                  # training episodes per run (the paper's 3000)
-    evader: str = "scripted"              # enemy during training (and evaluation): scripted | td3 (co-trained)
+    evader: str = "scripted"              # enemy during training: scripted | td3 (co-trained) | PATH (frozen);
+                                          # evaluation meets it too unless `eval_evaders` is set (a frozen PATH:
+                                          # the scripted enemy, as before)
+    eval_evaders: tuple = ()              # enemy specs every run and baseline is evaluated against
+                                          # (`policies.loader`: scripted | PATH | PATH+safety | module:function)
     speed_ratios: tuple = (1.0, 1.4, 2.0, 3.0, 4.0)
     eval_episodes: int = 200              # per algorithm, seed and ratio
     eval_seed: int = 20_000               # held out: training draws its own worlds, validation uses 10_000
@@ -67,11 +74,16 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
     out_dir.mkdir(parents=True, exist_ok=True)
     curves: dict[str, list[np.ndarray]] = {a: [] for a in exp.algos}
     wall: dict[str, list[float]] = {a: [] for a in exp.algos}
-    rates: dict[str, dict[float, list[int]]] = {}
-    base = TrainConfig.from_dict(exp.train)
+    base = TrainConfig.from_dict({**exp.train, "evader": exp.evader})
     scenario = base.scenario_config()
+    enemies = _enemies(exp, scenario)                 # label -> (run folder or None) -> enemy policy
+    # rates[enemy][policy][ratio] = [captured, defended, episodes]; captured[enemy][algo][ratio]: per episode,
+    # seeds concatenated in order (every run flies the same episodes, so two algorithms pair episode by episode)
+    rates: dict[str, dict] = {e: {} for e in enemies}
+    captured: dict[str, dict] = {e: {a: {r: [] for r in exp.speed_ratios} for a in exp.algos} for e in enemies}
     for algo in exp.algos:
-        rates[algo] = {r: [0, 0, 0] for r in exp.speed_ratios}   # captured, defended, episodes
+        for e in enemies:
+            rates[e][algo] = {r: [0, 0, 0] for r in exp.speed_ratios}
         for seed in exp.seeds:
             cfg = run_config(exp, algo, seed)
             out = runs / f"{algo}-s{seed}"
@@ -84,31 +96,79 @@ def run_experiment(exp: ExperimentConfig, log: Callable[[str], None] = print) ->
             curves[algo].append(np.array([[m["episodes"], m["charts/success_all"]] for m in metrics]))
             wall[algo].append(metrics[-1]["time/wall_s"])
             policy = ckpt.load_actor_policy(out / "pursuer.pt", scenario)
-            for ratio in exp.speed_ratios:
-                sc = scenario.replace(speed_ratio=ratio)
-                rep = evaluate(sc, policy, _evader(exp, out, sc), exp.eval_episodes, exp.eval_seed)
-                cell = rates[algo][ratio]
-                cell[0] += rep.success.count
-                cell[1] += rep.defended.count
-                cell[2] += rep.episodes
-                log(f"  {algo} s{seed} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+            for e, enemy_for in enemies.items():
+                for ratio in exp.speed_ratios:
+                    sc = scenario.replace(speed_ratio=ratio)
+                    rep, caught = _evaluate(sc, policy, enemy_for(out, sc), exp.eval_episodes, exp.eval_seed)
+                    _add(rates[e][algo][ratio], rep)
+                    captured[e][algo][ratio].append(caught)
+                    log(f"  {algo} s{seed}{_against(e)} ratio {ratio}: capture {rep.success}, "
+                        f"defended {rep.defended}")
     # the scripted pursuit, and the residual runs' base where that is another one (policies.residual)
     names = dict.fromkeys(["scripted", base.residual_base])   # (the config allows another base only with a scale)
-    baselines: dict[str, dict[float, list[int]]] = {}
-    for name in names:
-        cells = baselines[f"{name} baseline"] = {}
-        for ratio in exp.speed_ratios:
-            sc = scenario.replace(speed_ratio=ratio)
-            n = exp.eval_episodes * len(exp.seeds)
-            rep = evaluate(sc, base_pursuit(name), _evader(exp, None, sc), n, exp.eval_seed)
-            cells[ratio] = [rep.success.count, rep.defended.count, rep.episodes]
-            log(f"  {name} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+    baselines: dict[str, dict] = {e: {} for e in enemies}
+    for e, enemy_for in enemies.items():
+        for name in names:
+            cells = baselines[e][f"{name} baseline"] = {}
+            for ratio in exp.speed_ratios:
+                sc = scenario.replace(speed_ratio=ratio)
+                n = exp.eval_episodes * len(exp.seeds)
+                rep, _ = _evaluate(sc, base_pursuit(name), enemy_for(None, sc), n, exp.eval_seed)
+                cells[ratio] = _add([0, 0, 0], rep)
+                log(f"  {name}{_against(e)} ratio {ratio}: capture {rep.success}, defended {rep.defended}")
+    paired = _paired(captured, exp.algos, exp.speed_ratios) if exp.eval_evaders else {}
     _plot_curves(curves, out_dir / "fig19_success_vs_episodes.png")
     _plot_ratios(rates, baselines, exp.speed_ratios, out_dir / "fig20_success_vs_speed_ratio.png")
-    table = _table(exp, rates, baselines, wall, scenario)
+    table = _table(exp, rates, baselines, wall, scenario, paired)
     path = out_dir / "EXPERIMENT_PAPER.md"
     path.write_text(table)
     return path
+
+
+def _paired(captured: dict, algos: tuple, ratios: tuple) -> dict:
+    """enemy -> algo -> ratio -> `paired_capture` of that algo (a) against the last one (b), same episodes."""
+    last = algos[-1]
+    return {e: {a: {r: paired_capture(np.concatenate(by_algo[a][r]), np.concatenate(by_algo[last][r]))
+                    for r in ratios} for a in algos[:-1]} for e, by_algo in captured.items()}
+
+
+def _evaluate(sc, pursuers, evader, episodes: int, seed: int):
+    """The report and the per-episode capture flags (episodes 0..episodes-1 of `seed`)."""
+    results = run_episodes(sc, pursuers, evader, episodes, seed)
+    return summarise(sc, results, seed), results["outcome"] == Outcome.CAPTURED
+
+
+def _add(cell: list, rep) -> list:
+    cell[0] += rep.success.count
+    cell[1] += rep.defended.count
+    cell[2] += rep.episodes
+    return cell
+
+
+def _against(label: str) -> str:
+    return f" vs {label}" if label else ""
+
+
+def _enemies(exp: ExperimentConfig, scenario) -> dict[str, Callable]:
+    """Label -> fn(run folder or None for a baseline, scenario) -> enemy policy. Without `eval_evaders` one
+    unlabelled entry: the enemy the runs trained against (`_evader`). Each spec is loaded once here, so a bad one
+    fails before any training."""
+    if not exp.eval_evaders:
+        return {"": lambda run, sc: _evader(exp, run, sc)}
+    from policies.loader import load_policy
+    out = {}
+    for spec in exp.eval_evaders:
+        load_policy(spec, scenario, "evader")          # refuses a bad spec or checkpoint now, not after training
+        out[_enemy_label(spec)] = lambda run, sc, spec=spec: load_policy(spec, sc, "evader")
+    return out
+
+
+def _enemy_label(spec: str) -> str:
+    """'cotrained_evader+safety' for 'policies/pretrained/cotrained_evader.pt+safety'; other specs as given."""
+    from policies.loader import SAFETY_SUFFIX
+    core = spec.removesuffix(SAFETY_SUFFIX)
+    name = Path(core).stem if core.endswith(".pt") else core
+    return name + (SAFETY_SUFFIX if spec.endswith(SAFETY_SUFFIX) else "")
 
 
 def _evader(exp: ExperimentConfig, run: Path | None, sc) -> Callable:
@@ -151,51 +211,60 @@ def _plot_curves(curves: dict, path: Path) -> None:
 
 
 def _plot_ratios(rates: dict, baselines: dict, ratios: tuple, path: Path) -> None:
+    """One panel per enemy (`rates` and `baselines` keyed by enemy label, then policy, then ratio)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 4))
-    series = {**rates, **baselines}
-    for name, cells in series.items():
-        r = [Rate.of(cells[x][0], cells[x][2]) for x in ratios]
-        y = np.array([c.rate for c in r]) * 100
-        err = np.array([[c.rate - c.ci95[0], c.ci95[1] - c.rate] for c in r]).T * 100
-        ax.errorbar(ratios, y, yerr=err, marker="o", capsize=3, label=name,
-                    linestyle="--" if name in baselines else "-")
-    ax.set_xlabel("enemy / pursuer maximum speed")
-    ax.set_ylabel("capture rate (%), 95% Wilson")
-    ax.set_title("Capture rate vs speed ratio (cf. paper Fig. 20)")
-    ax.set_ylim(0, 100)
-    ax.legend()
-    ax.grid(alpha=0.3)
+    fig, axes = plt.subplots(1, len(rates), figsize=(6 * len(rates), 4), squeeze=False)
+    for ax, enemy in zip(axes[0], rates):
+        for name, cells in {**rates[enemy], **baselines[enemy]}.items():
+            r = [Rate.of(cells[x][0], cells[x][2]) for x in ratios]
+            y = np.array([c.rate for c in r]) * 100
+            err = np.array([[c.rate - c.ci95[0], c.ci95[1] - c.rate] for c in r]).T * 100
+            ax.errorbar(ratios, y, yerr=err, marker="o", capsize=3, label=name,
+                        linestyle="--" if name in baselines[enemy] else "-")
+        ax.set_xlabel("enemy / pursuer maximum speed")
+        ax.set_ylabel("capture rate (%), 95% Wilson")
+        ax.set_title("Capture rate vs speed ratio (cf. paper Fig. 20)" + (f"\nagainst {enemy}" if enemy else ""))
+        ax.set_ylim(0, 100)
+        ax.legend()
+        ax.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def _table(exp: ExperimentConfig, rates: dict, baselines: dict, wall: dict, scenario) -> str:
+def _table(exp: ExperimentConfig, rates: dict, baselines: dict, wall: dict, scenario, paired: dict) -> str:
     when = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+    against = (f"against each of {', '.join(rates)} (one table each)" if exp.eval_evaders
+               else "against the enemy of training (a frozen enemy: the scripted one)")
     lines = [
         "# The paper's comparison on our world (`swarm experiment paper`)",
         "",
         f"Measured {when} on {platform.machine()} ({_cpus()} CPU cores, shared), training seeds "
         f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {exp.evader}. "
-        f"Evaluation: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
+        f"Evaluation {against}: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
         f"(counts pooled over seeds), 3-6 pursuers, {scenario.n_nfz} NFZs, the training scenario (its overrides, "
         "if any, are in the config below; reward weights do not change outcomes). Capture = success; "
         "defended = no breach (capture, time limit or the enemy lost).",
         "",
         "![training curves](fig19_success_vs_episodes.png) ![speed ratio](fig20_success_vs_speed_ratio.png)",
-        "",
-        "| policy | mean training wall time | " + " | ".join(f"ratio {r}: capture / defended" for r in exp.speed_ratios) + " |",
-        "|---|---|" + "---|" * len(exp.speed_ratios),
     ]
-    for name, cells in {**rates, **baselines}.items():
-        t = f"{np.mean(wall[name]) / 60:.1f} min" if name in wall and wall[name] else "-"
-        row = [f"{_pct(Rate.of(cells[r][0], cells[r][2]))} / {_pct(Rate.of(cells[r][1], cells[r][2]))}"
-               for r in exp.speed_ratios]
-        lines.append(f"| {name} | {t} | " + " | ".join(row) + " |")
+    last = exp.algos[-1]
+    for enemy in rates:
+        lines += [""] + ([f"## Against {enemy}", ""] if enemy else [])
+        lines += ["| policy | mean training wall time | " + " | ".join(f"ratio {r}: capture / defended"
+                                                                       for r in exp.speed_ratios) + " |",
+                  "|---|---|" + "---|" * len(exp.speed_ratios)]
+        for name, cells in {**rates[enemy], **baselines[enemy]}.items():
+            t = f"{np.mean(wall[name]) / 60:.1f} min" if name in wall and wall[name] else "-"
+            row = [f"{_pct(Rate.of(cells[r][0], cells[r][2]))} / {_pct(Rate.of(cells[r][1], cells[r][2]))}"
+                   for r in exp.speed_ratios]
+            lines.append(f"| {name} | {t} | " + " | ".join(row) + " |")
+        for algo, by_ratio in paired.get(enemy, {}).items():
+            cells = [f"{c['only_a']} / {c['only_b']} (p = {c['mcnemar_p']:.2g})" for c in by_ratio.values()]
+            lines.append(f"| only {algo} / only {last}, same episodes | - | " + " | ".join(cells) + " |")
     lines += ["", f"Config: `{json.dumps(dataclasses.asdict(exp))}`", ""]
     return "\n".join(lines)
 

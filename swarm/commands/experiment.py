@@ -2,10 +2,15 @@
 
     swarm experiment paper --reduced                 # a quick look: 1 seed, 400 episodes, 60 eval episodes
     swarm experiment paper --seeds 0 1 2 --episodes 3000 --eval-episodes 500
+    swarm experiment paper --config policies/pretrained/residual_hunting_three_enemies.toml --seeds 1 2 \
+        --eval-evaders scripted policies/pretrained/cotrained_evader.pt+safety policies/pretrained/cotrained_safe_evader.pt
 
 Trains TD3, GA-TD3 and GM-TD3 with the same episode budget for each seed (runs cached under --runs), evaluates
 each run's pursuer policy and the scripted pursuit baseline at several speed ratios on held-out seeds, and writes
 `fig19_success_vs_episodes.png`, `fig20_success_vs_speed_ratio.png` and `EXPERIMENT_PAPER.md` into --out.
+With --config the runs train against the config's enemy (its `evader`, `more_evaders`, ...) unless --evader says
+otherwise; --eval-evaders evaluates every run and baseline against each enemy listed, one table and one panel
+each, with every algorithm paired with the last (GM-TD3) on the same episodes.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ from sim.config import ConfigError
 from policies.checkpoint import CheckpointError
 from policies.config import ALGOS, TrainConfig
 from policies.experiment import ExperimentConfig, run_experiment
+from policies.loader import PolicySpecError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -28,7 +34,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--algos", nargs="+", choices=ALGOS, help="algorithms (default all three)")
     p.add_argument("--seeds", nargs="+", type=int, help="training seeds")
     p.add_argument("--episodes", type=int, help="training episodes per run")
-    p.add_argument("--evader", choices=["scripted", "td3"], help="enemy during training (default scripted)")
+    p.add_argument("--evader", metavar="SPEC",
+                   help="enemy during training: scripted | td3 (co-trained) | PATH of a frozen enemy actor "
+                        "(default: the --config's, else scripted)")
+    p.add_argument("--eval-evaders", nargs="+", metavar="SPEC",
+                   help="evaluate against each of these enemies (scripted | PATH | PATH+safety | module:function; "
+                        "default: the enemy of training, the scripted one for a frozen enemy)")
     p.add_argument("--ratios", nargs="+", type=float, help="speed ratios to evaluate")
     p.add_argument("--eval-episodes", type=int, help="evaluation episodes per run and ratio")
     p.add_argument("--config", type=Path, help="TOML training config shared by every run")
@@ -41,6 +52,7 @@ def build_config(args: argparse.Namespace) -> ExperimentConfig:
     exp = ExperimentConfig.reduced() if args.reduced else ExperimentConfig()
     changes = {"algos": tuple(args.algos) if args.algos else None, "seeds": tuple(args.seeds) if args.seeds else None,
                "episodes": args.episodes, "evader": args.evader,
+               "eval_evaders": tuple(args.eval_evaders) if args.eval_evaders else None,
                "speed_ratios": tuple(args.ratios) if args.ratios else None, "eval_episodes": args.eval_episodes,
                "out_dir": str(args.out) if args.out else None, "runs_dir": str(args.runs) if args.runs else None}
     exp = dataclasses.replace(exp, **{k: v for k, v in changes.items() if v is not None})
@@ -48,6 +60,8 @@ def build_config(args: argparse.Namespace) -> ExperimentConfig:
         train = TrainConfig.load(args.config).to_dict()
         default = TrainConfig().to_dict()
         exp = dataclasses.replace(exp, train=_diff(train, default))
+        if args.evader is None:          # the config says what its runs train against
+            exp = dataclasses.replace(exp, evader=train["evader"])
     return exp
 
 
@@ -69,7 +83,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         exp = build_config(args)
         path = run_experiment(exp)
-    except (ConfigError, CheckpointError) as err:
+    except (ConfigError, CheckpointError, PolicySpecError) as err:
         raise UserError(str(err)) from None
     print(f"wrote {path}")
     return 0

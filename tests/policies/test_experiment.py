@@ -26,3 +26,47 @@ def test_a_residual_experiment_on_the_hunting_base_reports_both_baselines(tmp_pa
                            train=train, out_dir=str(tmp_path / "docs"), runs_dir=str(tmp_path / "runs"))
     text = run_experiment(exp, log=lambda s: None).read_text()
     assert "| td3 |" in text and "| scripted baseline |" in text and "| hunting baseline |" in text
+
+
+def test_an_experiment_evaluates_against_each_enemy_listed_and_pairs_the_algorithms(tmp_path):
+    train = {k: v for k, v in TINY.items() if k != "episodes"}
+    train["more_evaders"] = ["policies/pretrained/cotrained_evader.pt+safety"]   # needs the frozen `evader` below
+    enemies = ("scripted", "policies/pretrained/cotrained_evader.pt+safety")
+    exp = ExperimentConfig(seeds=(0, 1), episodes=3, eval_episodes=3, speed_ratios=(1.4, 4.0),
+                           algos=("td3", "gm-td3"), evader="policies/pretrained/cotrained_safe_evader.pt",
+                           eval_evaders=enemies, train=train,
+                           out_dir=str(tmp_path / "docs"), runs_dir=str(tmp_path / "runs"))
+    messages = []
+    text = run_experiment(exp, log=messages.append).read_text()
+    assert "## Against scripted" in text and "## Against cotrained_evader+safety" in text
+    tables = text.split("## Against ")[1:]
+    assert len(tables) == 2
+    for table in tables:
+        assert "| td3 |" in table and "| gm-td3 |" in table and "| scripted baseline |" in table
+        assert table.count("(n=6)") == 3 * 2 * 2        # 3 policies x 2 ratios x (capture, defended), 2 seeds
+        paired = [line for line in table.splitlines() if line.startswith("| only td3 / only gm-td3")]
+        assert len(paired) == 1 and paired[0].count("(p = ") == 2
+    # every run flew against each enemy (2 algos x 2 seeds x 2 enemies x 2 ratios)
+    assert sum(" vs cotrained_evader+safety ratio" in m for m in messages if m.startswith("  td3")
+               or m.startswith("  gm-td3")) == 2 * 2 * 2
+    import json
+    cfg = json.loads((tmp_path / "runs" / "td3-s0" / "config.json").read_text())
+    assert cfg["evader"] == "policies/pretrained/cotrained_safe_evader.pt"     # trained against the frozen enemy
+
+
+def test_experiment_cli_trains_against_the_configs_enemy_and_refuses_a_bad_evaluation_enemy(tmp_path):
+    import argparse
+    from swarm.commands.experiment import build_config, register
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    three = "policies/pretrained/residual_hunting_three_enemies.toml"
+    exp = build_config(parser.parse_args(["experiment", "paper", "--config", three]))
+    assert exp.evader == "policies/pretrained/cotrained_safe_evader.pt"
+    assert exp.train["more_evaders"] == ["policies/pretrained/cotrained_evader.pt+safety"]
+    exp = build_config(parser.parse_args(["experiment", "paper", "--config", three, "--evader", "scripted"]))
+    assert exp.evader == "scripted"
+    from tests.test_cli import swarm
+    proc = swarm("experiment", "paper", "--reduced", "--eval-evaders", "nowhere/enemy.pt",
+                 "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "docs"), check=False)
+    assert proc.returncode != 0 and "nowhere/enemy.pt" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "runs").exists()            # refused before any training

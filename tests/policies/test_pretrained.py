@@ -37,7 +37,8 @@ def test_committed_cotrained_enemy_loads_and_flies(name, safety):
 @pytest.mark.parametrize("name", ["gm_td3.toml", "comparison.toml", "cotrained.toml", "cotrained_safe.toml",
                                   "residual.toml", "residual_comparison.toml", "residual_hunting.toml",
                                   "residual_hunting_comparison.toml", "residual_hunting_mixed.toml",
-                                  "residual_hunting_three_enemies.toml"])
+                                  "residual_hunting_three_enemies.toml",
+                                  "residual_hunting_three_enemies_comparison.toml"])
 def test_committed_training_configs_load(name):
     from policies.config import TrainConfig
     cfg = TrainConfig.load(PRETRAINED / name)
