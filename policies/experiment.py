@@ -243,7 +243,7 @@ def _table(exp: ExperimentConfig, rates: dict, baselines: dict, wall: dict, scen
         "# The paper's comparison on our world (`swarm experiment paper`)",
         "",
         f"Measured {when} on {platform.machine()} ({_cpus()} CPU cores, shared), training seeds "
-        f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {exp.evader}. "
+        f"{list(exp.seeds)}, {exp.episodes} training episodes per run, enemy during training: {_trained_against(exp)}. "
         f"Evaluation {against}: {exp.eval_episodes} episodes per run and ratio on held-out seed {exp.eval_seed} "
         f"(counts pooled over seeds), 3-6 pursuers, {scenario.n_nfz} NFZs, the training scenario (its overrides, "
         "if any, are in the config below; reward weights do not change outcomes). Capture = success; "
@@ -267,6 +267,14 @@ def _table(exp: ExperimentConfig, rates: dict, baselines: dict, wall: dict, scen
             lines.append(f"| only {algo} / only {last}, same episodes | - | " + " | ".join(cells) + " |")
     lines += ["", f"Config: `{json.dumps(dataclasses.asdict(exp))}`", ""]
     return "\n".join(lines)
+
+
+def _trained_against(exp: ExperimentConfig) -> str:
+    """The training enemy, with the frozen ones that take turns with it and the scripted enemy's share."""
+    enemies = [exp.evader, *exp.train.get("more_evaders", ())]
+    text = " and ".join(enemies) + (" (taking turns over the worlds)" if len(enemies) > 1 else "")
+    share = exp.train.get("scripted_evader_share", 0.0)
+    return text + (f", the scripted enemy in {100 * share:.0f}% of the worlds" if share else "")
 
 
 def _pct(r: Rate) -> str:

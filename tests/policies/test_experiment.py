@@ -39,6 +39,7 @@ def test_an_experiment_evaluates_against_each_enemy_listed_and_pairs_the_algorit
     messages = []
     text = run_experiment(exp, log=messages.append).read_text()
     assert "## Against scripted" in text and "## Against cotrained_evader+safety" in text
+    assert "cotrained_safe_evader.pt and policies/pretrained/cotrained_evader.pt+safety (taking turns" in text
     tables = text.split("## Against ")[1:]
     assert len(tables) == 2
     for table in tables:
