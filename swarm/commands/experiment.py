@@ -2,8 +2,8 @@
 
     swarm experiment paper --reduced                 # a quick look: 1 seed, 400 episodes, 60 eval episodes
     swarm experiment paper --seeds 0 1 2 --episodes 3000 --eval-episodes 500
-    swarm experiment paper --config policies/pretrained/residual_hunting_three_enemies.toml --seeds 1 2 \
-        --eval-evaders scripted policies/pretrained/cotrained_evader.pt+safety policies/pretrained/cotrained_safe_evader.pt
+    swarm experiment paper --config policies/pretrained/residual_hunting_three_enemies_comparison.toml \\
+        --seeds 1 2 --eval-evaders scripted policies/pretrained/cotrained_evader.pt+safety    # a table per enemy
 
 Trains TD3, GA-TD3 and GM-TD3 with the same episode budget for each seed (runs cached under --runs), evaluates
 each run's pursuer policy and the scripted pursuit baseline at several speed ratios on held-out seeds, and writes
