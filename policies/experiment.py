@@ -155,20 +155,12 @@ def _enemies(exp: ExperimentConfig, scenario) -> dict[str, Callable]:
     fails before any training."""
     if not exp.eval_evaders:
         return {"": lambda run, sc: _evader(exp, run, sc)}
-    from policies.loader import load_policy
+    from policies.loader import load_policy, spec_name
     out = {}
     for spec in exp.eval_evaders:
         load_policy(spec, scenario, "evader")          # refuses a bad spec or checkpoint now, not after training
-        out[_enemy_label(spec)] = lambda run, sc, spec=spec: load_policy(spec, sc, "evader")
+        out[spec_name(spec)] = lambda run, sc, spec=spec: load_policy(spec, sc, "evader")
     return out
-
-
-def _enemy_label(spec: str) -> str:
-    """'cotrained_evader+safety' for 'policies/pretrained/cotrained_evader.pt+safety'; other specs as given."""
-    from policies.loader import SAFETY_SUFFIX
-    core = spec.removesuffix(SAFETY_SUFFIX)
-    name = Path(core).stem if core.endswith(".pt") else core
-    return name + (SAFETY_SUFFIX if spec.endswith(SAFETY_SUFFIX) else "")
 
 
 def _evader(exp: ExperimentConfig, run: Path | None, sc) -> Callable:

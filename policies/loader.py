@@ -31,6 +31,14 @@ SIDES = ("pursuers", "evader")
 SAFETY_SUFFIX = "+safety"
 
 
+def spec_name(spec: str) -> str:
+    """A short name for a policy spec: a checkpoint by its file stem, keeping `+safety`
+    ('policies/pretrained/cotrained_evader.pt+safety' -> 'cotrained_evader+safety'); other specs as given."""
+    core = spec.removesuffix(SAFETY_SUFFIX)
+    name = Path(core).stem if core.endswith(".pt") or Path(core).exists() else core
+    return name + spec[len(core):]
+
+
 class PolicySpecError(ValueError):
     """A policy spec that names nothing loadable."""
 

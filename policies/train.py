@@ -35,7 +35,7 @@ from policies import checkpoint as ckpt
 from policies import scripted
 from policies.config import TrainConfig, algo_preset
 from policies.evolution import evolve, rank_order
-from policies.loader import SAFETY_SUFFIX
+from policies.loader import SAFETY_SUFFIX, spec_name
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.replay import GeneticMemory, ReplayBuffer
@@ -93,12 +93,6 @@ def evader_policy(spec: str, cfg: ScenarioConfig, safety: bool = False) -> Calla
     if spec.endswith(SAFETY_SUFFIX):
         spec, safety = spec.removesuffix(SAFETY_SUFFIX), True
     return ckpt.load_actor_policy(spec, cfg, safety=safety)
-
-
-def _enemy_name(spec: str) -> str:
-    """'cotrained_safe_evader ' for 'policies/pretrained/cotrained_safe_evader.pt' (a validation case's prefix)."""
-    path, safety = (spec.removesuffix(SAFETY_SUFFIX), SAFETY_SUFFIX) if spec.endswith(SAFETY_SUFFIX) else (spec, "")
-    return Path(path).stem + safety + " "
 
 
 class Trainer:
@@ -396,7 +390,7 @@ class Trainer:
         enemy = (self.frozen_evader if self.enemy is None
                  else ckpt.ActorPolicy(self.enemy.actor, "evader", safety=self.evader_safety))
         if self.more_evaders:       # each frozen enemy by its file name
-            enemies = {_enemy_name(spec): policy for spec, policy in
+            enemies = {spec_name(spec) + " ": policy for spec, policy in
                        zip((self.cfg.evader, *self.cfg.more_evaders), (enemy, *self.more_evaders))}
             return enemies | ({"scripted enemy ": scripted.evader} if self.cfg.scripted_evader_share > 0 else {})
         if self.cfg.scripted_evader_share == 0:    # (the config refuses a share with evader = 'scripted')

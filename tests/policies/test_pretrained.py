@@ -85,3 +85,11 @@ def test_the_default_pursuit_policy_is_the_committed_residual_one_on_the_hunting
     policy = load_policy(default_spec("pursuers"), ScenarioConfig(), "pursuers")
     assert (policy.residual_scale, policy.residual_base) == _committed_residual("residual_hunting_three_enemies.toml")
     assert policy.role == "pursuer"
+
+
+def test_a_spec_is_named_by_its_checkpoint_stem_keeping_the_safety_layer():
+    from policies.loader import spec_name
+    assert spec_name("policies/pretrained/cotrained_evader.pt+safety") == "cotrained_evader+safety"
+    assert spec_name(str(PRETRAINED / "cotrained_safe_evader.pt")) == "cotrained_safe_evader"
+    assert spec_name("scripted") == "scripted"
+    assert spec_name("policies.scripted:evader") == "policies.scripted:evader"   # not a path: as given
