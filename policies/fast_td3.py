@@ -40,6 +40,7 @@ from sim.config import ScenarioConfig
 from sim.env import BatchedPursuitEnv
 from sim.evaluate import episode_worlds, wilson_interval
 from sim.observe import ACTION_DIM, OBS_DIM, observe
+from sim.step import step
 from sim.world import Outcome, World
 from policies import checkpoint as ckpt
 from policies import scripted
@@ -211,6 +212,8 @@ class HeldOut:
     mc_abs_err: float        # mean |min(Q1, Q2)(s, a) - G_MC| over pursuer steps (scaled return units)
     mc_bias: float           # mean (Q - G_MC)
     mc_abs_dev: float        # mean |G_MC - mean G_MC|: the error of the best constant guess
+    mc_explained: float      # 1 - mean (Q - G_MC)^2 / var G_MC (1: Q predicts every return, 0: no better than
+                             # the mean, < 0: worse)
     mc_steps: int            # pursuer steps compared (those whose discounted tail the time limit did not cut)
     seconds: float
 
@@ -222,37 +225,52 @@ class HeldOut:
 def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, episodes: int, seed: int,
                      gamma: float, reward_scale: float) -> HeldOut:
     """Fly `episodes` held-out worlds (episode i of `seed` as in `sim.evaluate`) with the deterministic actor; the
-    first round(direct_share x episodes) against the weak enemy. Returns capture and critic-vs-MC figures."""
+    first round(direct_share x episodes) against the weak enemy. Returns capture and critic-vs-MC figures.
+    Finished worlds drop out of the batch (episodes last 100 to 600 steps)."""
     t0 = time.perf_counter()
     cfg = stage.scenario(scenario)
-    env = BatchedPursuitEnv(cfg, episodes, auto_reset=False)
-    env.world = episode_worlds(cfg, seed, 0, episodes)
-    obs = observe(env.world, cfg)
-    U = cfg.n_pursuers_max
+    world = episode_worlds(cfg, seed, 0, episodes)
+    obs = observe(world, cfg)
+    U, T = cfg.n_pursuers_max, cfg.max_steps
     direct = np.arange(episodes) < round(stage.direct_share * episodes)
     scale = ckpt.action_scale(cfg)
-    rewards, ended, valid, q = [], [], [], []
-    while True:
+    r = np.zeros((T, episodes, U))                 # scaled rewards, per step, world, pursuer slot
+    e = np.zeros((T, episodes, U), bool)           # the pursuer's episode ended at this step
+    v = np.zeros((T, episodes, U), bool)           # the pursuer acted at this step
+    qv = np.zeros((T, episodes, U))                # min(Q1, Q2)(s, a) of what it flew
+    outcome = np.zeros(episodes, np.int8)
+    rows = np.arange(episodes)                     # worlds still running
+    for t in range(T):
         own = obs[:, :U]
-        act = learner.act(own.reshape(-1, OBS_DIM)).reshape(episodes, U, ACTION_DIM)
-        rows = critic_rows(own) if learner.cfg.central_critic else own
-        q.append(learner.q_values(rows.reshape(episodes * U, -1), act.reshape(-1, ACTION_DIM)).reshape(episodes, U))
-        actions = np.zeros((episodes, U + 1, ACTION_DIM))
+        B = len(rows)
+        act = learner.act(own.reshape(-1, OBS_DIM)).reshape(B, U, ACTION_DIM)
+        crit = critic_rows(own) if learner.cfg.central_critic else own
+        qv[t, rows] = learner.q_values(crit.reshape(B * U, -1), act.reshape(-1, ACTION_DIM)).reshape(B, U)
+        actions = np.zeros((B, U + 1, ACTION_DIM))
         actions[:, :U] = act * scale
-        actions[:, U] = enemy_actions(env.world, cfg, direct)
-        obs, rew, term, trunc, info = env.step(actions)
-        acting = info["acting"][:, :U]
-        rewards.append(rew[:, :U] * reward_scale)
-        ended.append(term[:, :U] | (trunc[:, None] & acting))
-        valid.append(acting)
-        if info["done"].all():
-            break
-    outcome = env.world.outcome
-    r, e, v, qv = (np.stack(x) for x in (rewards, ended, valid, q))                      # [T, B, U]
+        actions[:, U] = enemy_actions(world, cfg, direct[rows])
+        acting = world.alive[:, :U] & (world.outcome == Outcome.RUNNING)[:, None]
+        world, result = step(world, actions, cfg)
+        done = world.outcome != Outcome.RUNNING
+        r[t, rows] = result.rewards[:, :U] * reward_scale
+        e[t, rows] = acting & (result.lost[:, :U] | done[:, None])
+        v[t, rows] = acting
+        if done.any():
+            outcome[rows[done]] = world.outcome[done]
+            keep = np.flatnonzero(~done)
+            rows, world = rows[keep], world.index(keep)
+            if not len(rows):
+                break
+            result_geom = None
+        else:
+            result_geom = result.geometry
+        obs = observe(world, cfg, result_geom)
+    T_run = t + 1
+    r, e, v, qv = r[:T_run], e[:T_run], v[:T_run], qv[:T_run]
     g = np.zeros_like(r)
     to_end = np.zeros(r.shape, np.int64)        # steps from t to the stream's episode end
     running, steps = np.zeros(r.shape[1:]), np.zeros(r.shape[1:], np.int64)
-    for t in range(len(r) - 1, -1, -1):
+    for t in range(T_run - 1, -1, -1):
         running = r[t] + gamma * running * ~e[t]
         steps = np.where(e[t], 0, steps + 1)
         g[t], to_end[t] = running, steps
@@ -261,10 +279,14 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     timed_out = (outcome == Outcome.TIMEOUT)[None, :, None]
     keep = v & ~(timed_out & (to_end < horizon))
     err = qv[keep] - g[keep]
-    dev = g[keep] - g[keep].mean() if keep.any() else np.zeros(1)
+    nan = float("nan")
+    if not keep.any():
+        return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
+                       nan, nan, nan, nan, 0, time.perf_counter() - t0)
+    dev = g[keep] - g[keep].mean()
     return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
-                   float(np.abs(err).mean()) if keep.any() else float("nan"),
-                   float(err.mean()) if keep.any() else float("nan"), float(np.abs(dev).mean()), int(keep.sum()),
+                   float(np.abs(err).mean()), float(err.mean()), float(np.abs(dev).mean()),
+                   float(1.0 - (err ** 2).mean() / max((dev ** 2).mean(), 1e-12)), int(keep.sum()),
                    time.perf_counter() - t0)
 
 
@@ -419,7 +441,8 @@ def _record(run: Run, held: HeldOut, interval: dict[str, list[float]], wall_s: f
            "eval/episodes": held.episodes, "eval/capture_rate": held.capture_rate, "eval/capture_ci95": [lo, hi],
            "eval/breach_rate": held.breached / max(held.episodes, 1),
            "critic/mc_abs_err": held.mc_abs_err, "critic/mc_bias": held.mc_bias,
-           "critic/mc_abs_dev": held.mc_abs_dev, "critic/mc_steps": held.mc_steps,
+           "critic/mc_abs_dev": held.mc_abs_dev, "critic/mc_explained": held.mc_explained,
+           "critic/mc_steps": held.mc_steps,
            "speed/world_steps_per_s": run.world_steps / max(wall_s, 1e-9),
            "speed/sim_world_steps_per_s": run.world_steps / max(run.timers["sim"], 1e-9),
            "speed/samples_per_s": run.samples / max(wall_s, 1e-9),
@@ -434,8 +457,8 @@ def _progress_line(r: dict) -> str:
     lo, hi = r["eval/capture_ci95"]
     return (f"[{r['time/wall_s']:6.0f} s] ratio {r['stage/speed_ratio']:.1f} (direct {r['stage/direct_share']:.0%})"
             f" | held-out capture {r['eval/capture_rate']:.0%} [{lo:.0%}, {hi:.0%}] of {r['eval/episodes']}"
-            f" | train capture {r['train/capture_rate']:.0%} | critic |Q-G| {r['critic/mc_abs_err']:.2f}"
-            f" (const {r['critic/mc_abs_dev']:.2f}, bias {r['critic/mc_bias']:+.2f})"
+            f" | train capture {r['train/capture_rate']:.0%} of {r['train/episodes']} | critic |Q-G| {r['critic/mc_abs_err']:.2f}"
+            f" (const {r['critic/mc_abs_dev']:.2f}, bias {r['critic/mc_bias']:+.2f}, R2 {r['critic/mc_explained']:+.2f})"
             f" | loss q {r.get('losses/critic', float('nan')):.3f} pi {r.get('losses/actor', float('nan')):+.2f}"
             f" | {r['speed/world_steps_per_s']:.0f} world-steps/s, {r['speed/samples_per_s']:.0f} samples/s"
             f" | {r['updates']} updates" + (" | promoted" if r["curriculum/promoted"] else ""))
