@@ -23,7 +23,7 @@ import torch
 from sim.config import ScenarioConfig
 from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
 from sim.world import World
-from policies.networks import Actor
+from policies.networks import Actor, rowwise_actor
 from policies.residual import base_pursuit
 from policies.safety import shield_evader
 
@@ -133,8 +133,9 @@ class ActorPolicy:
 
     def __call__(self, world: World, cfg: ScenarioConfig) -> np.ndarray:
         obs = observe(world, cfg)
-        with torch.no_grad():
-            out = self.actor(torch.from_numpy(obs)).numpy().astype(np.float64)
+        # row by row through fixed-shape products: an agent's action does not depend on the batch around it
+        out = rowwise_actor(self.actor, obs.reshape(-1, obs.shape[-1])).reshape(*obs.shape[:-1], -1)
+        out = out.astype(np.float64)
         scale = action_scale(cfg)
         if self.residual_scale:
             out = np.clip(self.base(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)

@@ -3,12 +3,16 @@
 Dimensions come from the observation spec (`obs_dim`, `action_dim`), never from an env object. Every
 population member has the same layout as `Actor`, so a population is one tensor `[K, P]` of flat parameter
 vectors; `stacked_actor_forward` runs all K actors at once with batched matmuls (one `baddbmm` per layer).
+
+Flying an actor (rollouts, evaluation, the bridge) goes through `RowwiseForward`, which makes a row's action a
+function of that row and its actor alone, whatever else shares the batch: see its docstring.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -144,3 +148,69 @@ def stacked_actor_forward(flat: torch.Tensor, obs: torch.Tensor, layout: ActorLa
     per layer: measured faster than `torch.func.vmap(functional_call)` and than a loop over the K actors.
     """
     return stacked_layers_forward(unflatten(flat, layout), obs)
+
+
+ROWS_PER_GEMM = 16
+"""Rows of every matrix product `RowwiseForward` computes (the last chunk of an actor's rows padded with zeros)."""
+
+
+class RowwiseForward:
+    """tanh actions of observation rows [N, obs_dim], row n flown by actor `row_actor[n]` of K stacked actors
+    (`unflatten` layers); rows whose actor is outside 0..K-1 get zeros.
+
+    Batch invariance by construction: a GEMM library picks its kernel, blocking and summation order from the
+    matrix shape (MKL rounds a product over 7 rows unlike the same rows inside 36), so a row's result through
+    `nn.Linear` depends on how many other rows share the call. Here every row goes through products of one fixed
+    shape: an actor's rows are cut into chunks of `ROWS_PER_GEMM` (the last padded with zeros), and each layer is
+    one `baddbmm` over those chunks, a [ROWS_PER_GEMM, in] x [in, out] product per chunk. Which chunk a row lands
+    in, at what position, next to which rows, and how many chunks there are does not change its arithmetic
+    (tests/policies/test_batch_invariance.py). The layout is fixed per instance (`row_actor`); call it every step.
+    """
+
+    def __init__(self, layers: list[tuple[torch.Tensor, torch.Tensor]], row_actor: np.ndarray):
+        row_actor = np.asarray(row_actor, np.int64)
+        n_actors = layers[0][0].shape[0]
+        self.n_rows, self.out_dim = len(row_actor), layers[-1][0].shape[2]
+        self.in_dim = layers[0][0].shape[1]
+        rows, chunk_actor = [], []
+        for k in np.unique(row_actor[(row_actor >= 0) & (row_actor < n_actors)]):
+            own = np.flatnonzero(row_actor == k)
+            rows.append(own)
+            chunk_actor += [int(k)] * -(-len(own) // ROWS_PER_GEMM)
+        self.rows = torch.from_numpy(np.concatenate(rows) if rows else np.zeros(0, np.int64))
+        # slot of each flown row in the [n_chunks * ROWS_PER_GEMM] padded block, actor by actor
+        slots, start = [], 0
+        for own in rows:
+            slots.append(start + np.arange(len(own)))
+            start += -(-len(own) // ROWS_PER_GEMM) * ROWS_PER_GEMM
+        self.slots = torch.from_numpy(np.concatenate(slots) if slots else np.zeros(0, np.int64))
+        self.n_chunks = len(chunk_actor)
+        index = torch.tensor(chunk_actor, dtype=torch.int64)
+        # every chunk's weight is a contiguous [in, out] matrix, so every product has one memory layout too
+        if n_actors == 1:      # one actor: stride-0 views over one copy, not a copy per chunk
+            self.layers = [(w[0].contiguous().expand(self.n_chunks, -1, -1),
+                            b[0].contiguous().expand(self.n_chunks, -1, -1)) for w, b in layers]
+        else:
+            self.layers = [(w[index].contiguous(), b[index].contiguous()) for w, b in layers]
+
+    def __call__(self, obs: np.ndarray | torch.Tensor) -> np.ndarray:
+        """obs [N, obs_dim] float32 -> [N, action_dim] float32 tanh actions."""
+        out = torch.zeros(self.n_rows, self.out_dim)
+        if self.n_chunks:
+            obs = torch.as_tensor(obs, dtype=torch.float32)
+            x = torch.zeros(self.n_chunks * ROWS_PER_GEMM, self.in_dim)
+            x[self.slots] = obs[self.rows]
+            with torch.no_grad():
+                y = stacked_layers_forward(self.layers, x.view(self.n_chunks, ROWS_PER_GEMM, self.in_dim))
+            out[self.rows] = y.reshape(-1, self.out_dim)[self.slots]
+        return out.numpy()
+
+
+def actor_layers(actor: Actor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """The `unflatten` layers (K = 1) of an `Actor`'s current weights (a copy)."""
+    return unflatten(actor_to_flat(actor)[None], ActorLayout(actor.obs_dim, actor.action_dim))
+
+
+def rowwise_actor(actor: Actor, obs: np.ndarray) -> np.ndarray:
+    """`actor` on every row of obs [N, obs_dim] through `RowwiseForward`: each row's action independent of N."""
+    return RowwiseForward(actor_layers(actor), np.zeros(len(obs), np.int64))(obs)

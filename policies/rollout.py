@@ -4,9 +4,9 @@ workers gives the same transitions, fitness and outcomes, bit for bit.
 World w of a generation is the work item (group, episode). Group g < G is pursuer actor g (the population, then the
 TD3 actor); group G is the scripted demonstration (the residual base's pursuit). Each world's scenario draw and its
 exploration noise come from generators seeded by (run seed, generation, group, episode) alone (`world_seeds`), as
-`sim.evaluate` seeds episode i of seed S by (S, i). Actors run through `stacked_layers_forward` with every group's
-rows padded to one block of at least two rows: measured here, a row's result of that batched matmul does not depend
-on the other rows, which `nn.Linear` on a few rows does not promise. Transitions come back as bulk arrays keyed by
+`sim.evaluate` seeds episode i of seed S by (S, i). Actors run through `policies.networks.RowwiseForward`: every
+row goes through matrix products of one fixed shape, so a row's action does not depend on which other worlds share
+the batch (which `nn.Linear` on a varying number of rows does not promise: GEMM kernels round by shape). Transitions come back as bulk arrays keyed by
 (step, world, agent); `merge` puts the parts of any split back into that order, the order one worker produces.
 
     plan = RolloutPlan(...)                      # weights and work items of one generation
@@ -29,7 +29,7 @@ from sim.scenario import sample_worlds
 from sim.world import World
 from policies import scripted
 from policies.checkpoint import action_scale
-from policies.networks import ActorLayout, stacked_layers_forward, unflatten
+from policies.networks import ActorLayout, RowwiseForward, unflatten
 from policies.residual import base_pursuit
 from policies.safety import safe_evader_action
 
@@ -107,13 +107,14 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     env = BatchedPursuitEnv(sc, B, auto_reset=False)
     env.world = world
     obs = observe(world, sc)
-    pursuers = _GroupForward(plan.actors, np.repeat(group, U), G)
+    layout = ActorLayout(OBS_DIM, ACTION_DIM)
+    pursuers = RowwiseForward(unflatten(plan.actors, layout), np.repeat(group, U))   # demonstrations: zeros
     enemy = safe_enemy = None
     if plan.evader is not None:
         evaders = plan.evader if plan.evader.dim() == 2 else plan.evader[None]
         enemy_of = (np.zeros(B, np.int64) if plan.evader_index is None
                     else np.asarray(plan.evader_index, np.int64)[ids])
-        enemy = _GroupForward(evaders, enemy_of, evaders.shape[0])
+        enemy = RowwiseForward(unflatten(evaders, layout), enemy_of)
         safe_enemy = np.broadcast_to(np.asarray(plan.evader_safety, bool), (evaders.shape[0],))[enemy_of]
         safe_enemy = safe_enemy & ~scripted_enemy
     ret = np.zeros(B)
@@ -189,35 +190,6 @@ def merge(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
 def transfer_bytes(part: dict[str, np.ndarray]) -> int:
     """Bytes of a part's arrays (what a worker sends back)."""
     return int(sum(v.nbytes for v in part.values()))
-
-
-class _GroupForward:
-    """tanh actions of rows [N, OBS_DIM] whose actor is `row_group` [N] (rows of group == n_actors get zeros):
-    one batched matmul per layer over the groups present, each padded to the same number of rows (at least 2)."""
-
-    def __init__(self, actors: torch.Tensor, row_group: np.ndarray, n_actors: int):
-        self.n = len(row_group)
-        present = np.unique(row_group[row_group < n_actors])
-        self.rows = np.flatnonzero(row_group < n_actors)
-        slot = np.searchsorted(present, row_group[self.rows])
-        pos = np.zeros(len(self.rows), np.int64)
-        for k in range(len(present)):          # position of each row within its group's block
-            sel = slot == k
-            pos[sel] = np.arange(sel.sum())
-        self.slot, self.pos = torch.from_numpy(slot), torch.from_numpy(pos)
-        self.block = (len(present), max(int(pos.max(initial=0)) + 1, 2), OBS_DIM)
-        layout = ActorLayout(OBS_DIM, ACTION_DIM)
-        self.layers = [(w.contiguous(), b.contiguous())
-                       for w, b in unflatten(actors[torch.from_numpy(present)], layout)]
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        out = np.zeros((self.n, ACTION_DIM), np.float32)
-        if len(self.rows):
-            x = torch.zeros(self.block)
-            x[self.slot, self.pos] = torch.from_numpy(obs[self.rows])
-            with torch.no_grad():
-                out[self.rows] = stacked_layers_forward(self.layers, x)[self.slot, self.pos].numpy()
-        return out
 
 
 def _transitions(obs, act, rew, nxt, term, b, a, step, ids) -> dict[str, np.ndarray]:

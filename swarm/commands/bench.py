@@ -1,4 +1,4 @@
-"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge), each against a reference measured in the
+"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout), each against a reference measured in the
 same run. Each target's code lives with its package; this module only dispatches, importing lazily."""
 
 from __future__ import annotations
@@ -12,11 +12,12 @@ TARGETS = {
     "sitl": ("sim.sitl.bench", "run_bench_sitl"),
     "log": ("swarm.log_cost", "run_bench_log"),       # logs.bench + a lockstep SITL + bridge run, logged or not
     "bridge": ("bridge.bench", "run_bench_bridge"),
+    "rollout": ("swarm.rollout_bench", "run_bench_rollout"),   # the batch-invariant actor forward vs the old one
 }
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge)",
+    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge | rollout)",
                               description="Run one benchmark and print its figures (or JSON with --json).")
     p.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
