@@ -6,6 +6,7 @@ import argparse
 import sys
 from typing import Callable
 
+from swarm import options
 from swarm.errors import UserError
 
 LOCAL = "local"
@@ -17,7 +18,7 @@ def add_ray_args(parser: argparse.ArgumentParser, what: str) -> None:
                    help=f"fly {what} on Ray workers (actors): no value starts a local Ray cluster on this machine; "
                         "'auto' joins the cluster `ray start` runs here; ADDRESS (host:port) joins that cluster's "
                         "head. Same seed, same result as without --ray")
-    g.add_argument("--workers", type=int, metavar="N",
+    g.add_argument("--workers", type=options.positive_int, metavar="N",
                    help="Ray workers, one CPU each (default: every CPU of the cluster; needs --ray)")
 
 

@@ -7,21 +7,26 @@ import datetime
 import warnings
 from pathlib import Path
 
-from sim.config import ScenarioConfig
+from sim.config import ConfigError, ScenarioConfig
+from swarm import options
 from swarm.errors import UserError
 
 RUNS_DIR = Path("runs")
 
 
 def add_scenario_args(parser: argparse.ArgumentParser) -> None:
+    built_in = ScenarioConfig()
     g = parser.add_argument_group("scenario")
-    g.add_argument("--scenario", metavar="FILE", help="scenario TOML (keys of sim.config.ScenarioConfig); "
-                   "the flags below override it")
-    g.add_argument("--speed-ratio", type=float, metavar="R",
-                   help="enemy max speed / pursuer max speed (default 1.4 = 3.5/2.5)")
-    g.add_argument("--nfz", type=int, metavar="K", help="number of no-fly zones (default 6)")
-    g.add_argument("--n-pursuers", type=int, metavar="N",
-                   help="pursuers per episode (default: drawn from 3..6 per episode)")
+    g.add_argument("--scenario", metavar="FILE", type=options.existing_file,
+                   help="scenario TOML (keys of sim.config.ScenarioConfig); the flags below override it")
+    g.add_argument("--speed-ratio", type=options.scenario_field("speed_ratio"), metavar="R",
+                   help=f"enemy max speed / pursuer max speed (default: the scenario's, {built_in.speed_ratio:g} "
+                        f"built in)")
+    g.add_argument("--nfz", type=options.scenario_field("n_nfz"), metavar="K",
+                   help=f"number of no-fly zones (default: the scenario's, {built_in.n_nfz} built in)")
+    g.add_argument("--n-pursuers", type=options.positive_int, metavar="N",
+                   help=f"pursuers per episode, at most the scenario's n_pursuers_max (default: drawn from "
+                        f"{built_in.n_pursuers_min}..{built_in.n_pursuers_max} per episode)")
 
 
 def load_scenario(path: str | Path) -> ScenarioConfig:
@@ -65,17 +70,20 @@ def _one_line(text: str, limit: int = 300) -> str:
 
 
 def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
+    """The scenario of --scenario with --speed-ratio / --nfz applied; --n-pursuers checked against it."""
     cfg = load_scenario(args.scenario) if getattr(args, "scenario", None) else ScenarioConfig()
-    changes = {}
-    if getattr(args, "speed_ratio", None) is not None:
-        changes["speed_ratio"] = args.speed_ratio
-    if getattr(args, "nfz", None) is not None:
-        changes["n_nfz"] = args.nfz
-    n = getattr(args, "n_pursuers", None)
-    if n is not None:
-        if not 1 <= n <= cfg.n_pursuers_max:
-            raise UserError(f"--n-pursuers {n}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
-    return cfg.replace(**changes) if changes else cfg
+    flags = {"speed_ratio": ("--speed-ratio", getattr(args, "speed_ratio", None)),
+             "n_nfz": ("--nfz", getattr(args, "nfz", None))}
+    changes = {name: value for name, (_, value) in flags.items() if value is not None}
+    if changes:
+        try:
+            cfg = cfg.replace(**changes)
+        except ConfigError as err:    # e.g. a ratio that leaves the enemy's max speed under its min speed
+            named = " ".join(f"{flag} {value}" for flag, value in flags.values() if value is not None)
+            raise UserError(f"{named}: {err}") from None
+    options.check_range("--n-pursuers", getattr(args, "n_pursuers", None), 1, cfg.n_pursuers_max,
+                        "the scenario's n_pursuers_max")
+    return cfg
 
 
 def run_dir(command: str, out: str | None = None) -> Path:
@@ -89,16 +97,19 @@ def run_dir(command: str, out: str | None = None) -> Path:
         while path.exists():
             path = RUNS_DIR / f"{command}-{stamp}-{i}"
             i += 1
-    path.mkdir(parents=True, exist_ok=True)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UserError(f"run folder {path}: cannot create ({err.strerror or err})") from None
     return path
 
 
 def add_log_args(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("logging")
-    g.add_argument("--out", metavar="DIR", help="run folder (default runs/<command>-<time>)")
+    g.add_argument("--out", metavar="DIR", type=options.output_dir, help="run folder (default runs/<command>-<time>)")
     g.add_argument("--no-log", action="store_true", help="write no MCAP log")
-    g.add_argument("--rrd", metavar="FILE", help="also save a Rerun recording to FILE")
-    g.add_argument("--rerun", nargs="?", const="spawn", metavar="URL",
+    g.add_argument("--rrd", metavar="FILE", type=options.output_file, help="also save a Rerun recording to FILE")
+    g.add_argument("--rerun", nargs="?", const="spawn", metavar="URL", type=options.rerun_target,
                    help="stream live to Rerun: spawn a viewer, or connect to a gRPC URL "
                         "(e.g. rerun+http://127.0.0.1:9876/proxy)")
 

@@ -8,8 +8,7 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
+from swarm import options
 from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario_from_args
 
 
@@ -19,9 +18,8 @@ def register(subparsers) -> None:
         description="Fly one episode of the pursuit game through MAVLink: a lockstep SITL serves each pursuer as "
                     "an ArduPilot vehicle and flies the scripted enemy; the bridge flies the pursuers (the shipped "
                     "policy if there is one, else the scripted pursuit). Writes run.mcap, run.rrd and demo.png into "
-                    "the run folder and prints the outcome.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    p.add_argument("--seed", type=int, default=7, help="episode seed")
+                    "the run folder and prints the outcome.")
+    p.add_argument("--seed", type=options.seed, default=7, help="episode seed")
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
                    help="scripted | hunting | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy: scripted | PATH.pt | module:function, each optionally with +safety (the safety layer of policies.safety)")
@@ -38,6 +36,8 @@ VERDICT = {"CAPTURED": "CAPTURED: the pursuers caught the enemy",
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from bridge.session import BridgeOptions
     from bridge.setpoints import SetpointMode
     from policies.loader import default_spec
@@ -57,10 +57,10 @@ def run(args: argparse.Namespace) -> int:
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
     print(f"swarm demo: SITL serving {len(urls)} pursuer(s) as ArduPilot vehicles (lockstep), seed {args.seed}; "
           f"bridge flying pursuers={spec}{_shipped_name(spec)} with {args.mode} setpoints")
-    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True)
+    bridge_options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True)
     status = "failed"
     try:
-        report = fly_bridge(cfg, pursuers, options, log, should_stop=lambda: sitl.over,
+        report = fly_bridge(cfg, pursuers, bridge_options, log, should_stop=lambda: sitl.over,
                             say=lambda line: print(f"  {line}"))
         status = "completed"
     finally:

@@ -6,6 +6,7 @@ import argparse
 import json
 import sys
 
+from swarm import options
 from swarm.cluster import add_ray_args, open_pool
 from swarm.common import add_scenario_args, load_policy_arg, scenario_from_args
 
@@ -15,24 +16,24 @@ def register(subparsers) -> None:
         "eval", help="evaluate pursuers against an enemy: success rate with a 95%% Wilson interval",
         description="Fly N episodes (vectorised, one batched world) and report the capture (success) rate, the "
                     "defended rate (no breach by the time limit), breach rate, mean time to capture and losses, "
-                    "overall and per team size. Episode i of seed S is the same whatever the batch size.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "overall and per team size. Episode i of seed S is the same whatever the batch size.")
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
                    help="scripted | hunting | pretrained | PATH.pt | module:function (default: the shipped policy if "
                         "there is one, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
                    help="scripted | PATH.pt | module:function; append +safety to fly it through the enemy's safety "
                         "layer (policies.safety), e.g. policies/pretrained/cotrained_evader.pt+safety")
-    p.add_argument("--episodes", type=int, default=500, help="episodes to fly")
-    p.add_argument("--seed", type=int, default=1000,
+    p.add_argument("--episodes", type=options.episodes, default=500, help="episodes to fly")
+    p.add_argument("--seed", type=options.seed, default=1000,
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
-    p.add_argument("--batch", type=int, default=500,
+    p.add_argument("--batch", type=options.batch, default=500,
                    help="episodes flown at once (with --ray: each batch is one worker's task)")
     p.add_argument("--paired-with", metavar="SPEC",
                    help="also fly this pursuit policy on the same episodes and report how often only one of the "
                         "two captured, with the exact McNemar p-value (e.g. --paired-with scripted)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    p.add_argument("--out", metavar="DIR", help="run folder for report.json and run.mcap (default runs/eval-<time>)")
+    p.add_argument("--out", metavar="DIR", type=options.output_dir,
+                   help="run folder for report.json and run.mcap (default runs/eval-<time>)")
     p.add_argument("--no-log", action="store_true", help="write no run folder")
     add_scenario_args(p)
     add_ray_args(p, "the episodes, --batch at a time per worker")

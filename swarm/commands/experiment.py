@@ -17,38 +17,46 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-from pathlib import Path
 
-from sim.config import ConfigError
-from policies.checkpoint import CheckpointError
-from policies.config import ALGOS, TrainConfig
-from policies.experiment import ExperimentConfig, run_experiment
-from policies.loader import PolicySpecError
+from swarm import options
+from swarm.commands.train import ALGOS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("experiment", help="reproduce the paper's comparisons (plots + table into docs/)",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=__doc__, formatter_class=options.RawDescriptionDefaultsOnceFormatter)
+    # The defaults named below are ExperimentConfig's (and .reduced()'s); tests/test_cli_errors.py checks them
     p.add_argument("name", choices=["paper"], help="which experiment")
     p.add_argument("--reduced", action="store_true", help="a quick, small version")
     p.add_argument("--algos", nargs="+", choices=ALGOS, help="algorithms (default all three)")
-    p.add_argument("--seeds", nargs="+", type=int, help="training seeds")
-    p.add_argument("--episodes", type=int, help="training episodes per run")
+    p.add_argument("--seeds", nargs="+", type=options.seed, metavar="SEED",
+                   help="training seeds (default 0 1 2; --reduced 0)")
+    p.add_argument("--episodes", type=options.episodes, metavar="N",
+                   help="training episodes per run (default 3000; --reduced 400)")
     p.add_argument("--evader", metavar="SPEC",
                    help="enemy during training: scripted | td3 (co-trained) | PATH of a frozen enemy actor "
                         "(default: the --config's, else scripted)")
     p.add_argument("--eval-evaders", nargs="+", metavar="SPEC",
                    help="evaluate against each of these enemies (scripted | PATH | PATH+safety | module:function; "
                         "default: the enemy of training, the scripted one for a frozen enemy)")
-    p.add_argument("--ratios", nargs="+", type=float, help="speed ratios to evaluate")
-    p.add_argument("--eval-episodes", type=int, help="evaluation episodes per run and ratio")
-    p.add_argument("--config", type=Path, help="TOML training config shared by every run")
-    p.add_argument("--out", type=Path, help="where plots and the table go (default docs/)")
-    p.add_argument("--runs", type=Path, help="where the training runs go (default runs/experiment)")
+    p.add_argument("--ratios", nargs="+", type=options.scenario_field("speed_ratio"), metavar="R",
+                   help="speed ratios to evaluate (default 1 1.4 2 3 4; --reduced 1.4 2 4)")
+    p.add_argument("--eval-episodes", type=options.episodes, metavar="N",
+                   help="evaluation episodes per run and ratio (default 200; --reduced 60)")
+    p.add_argument("--config", type=options.existing_file, metavar="FILE",
+                   help="TOML training config shared by every run")
+    p.add_argument("--out", type=options.output_dir_path, metavar="DIR",
+                   help="where plots and the table go (default docs/)")
+    p.add_argument("--runs", type=options.output_dir_path, metavar="DIR",
+                   help="where the training runs go (default runs/experiment)")
     p.set_defaults(func=run)
 
 
-def build_config(args: argparse.Namespace) -> ExperimentConfig:
+def build_config(args: argparse.Namespace):
+    """The ExperimentConfig: the full or --reduced one with the flags (and --config's training keys) applied."""
+    from policies.config import TrainConfig
+    from policies.experiment import ExperimentConfig
+
     exp = ExperimentConfig.reduced() if args.reduced else ExperimentConfig()
     changes = {"algos": tuple(args.algos) if args.algos else None, "seeds": tuple(args.seeds) if args.seeds else None,
                "episodes": args.episodes, "evader": args.evader,
@@ -77,11 +85,36 @@ def _diff(cfg: dict, default: dict) -> dict:
     return out
 
 
+def check_config(exp) -> None:
+    """What run_experiment would refuse after making its --out folder, refused before: the shared training config,
+    each speed ratio with it, the training enemy's files and each --eval-evaders spec."""
+    from policies.config import TrainConfig
+    from swarm.commands.train import check_files
+    from swarm.common import load_policy_arg
+    from swarm.errors import UserError
+
+    base = TrainConfig.from_dict({**exp.train, "evader": exp.evader})
+    scenario = base.scenario_config()
+    for ratio in exp.speed_ratios:
+        try:
+            scenario.replace(speed_ratio=ratio)
+        except ValueError as err:
+            raise UserError(f"--ratios {ratio:g}: {err}") from None
+    check_files(base, out=None, resume=False)
+    for spec in exp.eval_evaders:
+        load_policy_arg(spec, scenario, "evader")
+
+
 def run(args: argparse.Namespace) -> int:
+    from policies.checkpoint import CheckpointError
+    from policies.experiment import run_experiment
+    from policies.loader import PolicySpecError
+    from sim.config import ConfigError
     from swarm.cli import UserError
 
     try:
         exp = build_config(args)
+        check_config(exp)
         path = run_experiment(exp)
     except (ConfigError, CheckpointError, PolicySpecError) as err:
         raise UserError(str(err)) from None

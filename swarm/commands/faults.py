@@ -6,6 +6,11 @@ from __future__ import annotations
 import argparse
 import json
 
+from swarm import options
+
+# a 12 x 12 grid 40 m apart is what fits the 500 m battlefield (sim.sitl.bench.grid_world places the vehicles)
+SOAK_VEHICLES_MAX = 144
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -17,39 +22,60 @@ def register(subparsers) -> None:
         description="The same episodes at each loss rate, flown by the bridge through a fault proxy to a SITL "
                     "in real time x F, the bridge at one tick per world step (or --lockstep). The link is set up clean and turns lossy "
                     "when the bridge starts flying. The in-process figure for the same episodes is printed as a "
-                    "reference.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    loss.add_argument("--rates", default="0,0.1,0.2,0.3", metavar="P,P,...", help="loss rates, each direction")
-    loss.add_argument("--episodes", type=int, default=10, help="episodes per loss rate")
-    loss.add_argument("--seed", type=int, default=2000, help="episode seed (held out from training)")
+                    "reference.")
+    loss.add_argument("--rates", default="0,0.1,0.2,0.3", type=loss_rates, metavar="P,P,...",
+                      help="loss rates, each direction, each in [0, 1]")
+    loss.add_argument("--episodes", type=options.episodes, default=10, help="episodes per loss rate")
+    loss.add_argument("--seed", type=options.seed, default=2000, help="episode seed (held out from training)")
     loss.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
-    loss.add_argument("--evader", default="scripted", metavar="SPEC")
-    loss.add_argument("--n-pursuers", type=int, default=None, metavar="N", help="pursuers (default drawn 3..6)")
+    loss.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
+    loss.add_argument("--n-pursuers", type=options.positive_int, default=None, metavar="N",
+                      help="pursuers, at most the scenario's n_pursuers_max (default: drawn from 3..6 per episode)")
     loss.add_argument("--lockstep", action="store_true",
                       help="a lockstep SITL (step timeout --step-timeout) and the bridge ticking on telemetry "
                            "instants instead of real time; under loss the bridge then rarely sees a complete instant")
-    loss.add_argument("--speedup", type=float, default=10.0, metavar="F", help="real time x F (not with --lockstep)")
+    loss.add_argument("--speedup", type=options.speedup, default=10.0, metavar="F",
+                      help="real time x F (not with --lockstep)")
     loss.add_argument("--mode", choices=["velocity", "acceleration"], default="acceleration",
                       help="setpoints; velocity + yaw is integrated over the bridge's wall-clock period, which is "
                            "only right at speedup 1")
-    loss.add_argument("--step-timeout", type=float, default=0.05, metavar="S",
+    loss.add_argument("--step-timeout", type=options.positive_seconds, default=0.05, metavar="S",
                       help="lockstep: wall seconds the SITL waits for a lost setpoint before stepping anyway")
-    loss.add_argument("--delay", type=float, default=0.005, metavar="S",
+    loss.add_argument("--delay", type=options.non_negative_seconds, default=0.005, metavar="S",
                       help="one-way delay (wall s) in flight, at every loss rate")
-    loss.add_argument("--jitter", type=float, default=0.01, metavar="S",
+    loss.add_argument("--jitter", type=options.non_negative_seconds, default=0.01, metavar="S",
                       help="extra random delay (wall s), which reorders frames; lockstep ticks need the frames of "
                            "one instant in order (EXTENDED_SYS_STATE carries no time): use 0 with --lockstep")
-    loss.add_argument("--json", metavar="FILE", help="also write every episode and the table as JSON")
+    loss.add_argument("--json", metavar="FILE", type=options.output_file,
+                      help="also write every episode and the table as JSON")
     loss.set_defaults(func=run_loss)
     soak = sub.add_parser(
-        "soak", help="SITL with many vehicles and the bridge for a long run; memory and latency over time",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    soak.add_argument("--vehicles", type=int, default=50)
-    soak.add_argument("--seconds", type=float, default=600.0)
-    soak.add_argument("--rate", type=float, default=10.0, metavar="HZ", help="bridge control rate")
-    soak.add_argument("--sample", type=float, default=10.0, metavar="S", help="seconds between memory samples")
-    soak.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+        "soak", help="SITL with many vehicles and the bridge for a long run; memory and latency over time")
+    soak.add_argument("--vehicles", type=options.integer(1, SOAK_VEHICLES_MAX), default=50, metavar="N",
+                      help="vehicles served by the SITL")
+    soak.add_argument("--seconds", type=options.positive_seconds, default=600.0, metavar="S",
+                      help="wall seconds to fly")
+    soak.add_argument("--rate", type=options.rate_hz, default=10.0, metavar="HZ", help="bridge control rate")
+    soak.add_argument("--sample", type=options.positive_seconds, default=10.0, metavar="S",
+                      help="seconds between memory samples")
+    soak.add_argument("--json", metavar="FILE", type=options.output_file, help="also write the figures as JSON")
     soak.set_defaults(func=run_soak)
+
+
+def loss_rates(text: str) -> list[float]:
+    """A type: comma-separated loss rates, each in [0, 1]."""
+    try:
+        return [options.fraction(x) for x in text.split(",")]
+    except argparse.ArgumentTypeError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers, each in [0, 1]") from None
+
+
+def _create(path: str):
+    """`path` opened for writing, its missing folders made (--json FILE was checked at parse time)."""
+    from pathlib import Path
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    return open(path, "w")
 
 
 def run_loss(args: argparse.Namespace) -> int:
@@ -58,16 +84,11 @@ def run_loss(args: argparse.Namespace) -> int:
     from policies.loader import default_spec
     from sim.config import ScenarioConfig
     from swarm.common import load_policy_arg
-    from swarm.errors import UserError
     from swarm.faults import fly_episode, in_process_reference, summarise
 
-    try:
-        rates = [float(x) for x in args.rates.split(",")]
-    except ValueError:
-        raise UserError(f"--rates {args.rates!r}: expected comma-separated numbers in [0, 1]") from None
-    if not all(0 <= r <= 1 for r in rates) or args.episodes < 1 or args.speedup <= 0:
-        raise UserError("--rates in [0, 1], --episodes >= 1, --speedup > 0")
+    rates = args.rates
     cfg = ScenarioConfig()
+    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
     spec = args.pursuers or default_spec("pursuers")
     pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
     clock = (f"lockstep, step timeout {args.step_timeout:g} s" if args.lockstep
@@ -99,18 +120,15 @@ def run_loss(args: argparse.Namespace) -> int:
         print(f"| {row.loss:.0%} | {row.episodes} | {row.captured} | {row.captured / row.episodes:.0%} | "
               f"[{row.ci95[0]:.0%}, {row.ci95[1]:.0%}] | {outcomes} | {row.dropped_share:.1%} | {row.errors} |")
     if args.json:
-        with open(args.json, "w") as f:
+        with _create(args.json) as f:
             json.dump({"reference": asdict(ref), "rows": [asdict(r) for r in rows],
                        "episodes": [asdict(r) for r in results]}, f, indent=2)
     return 0
 
 
 def run_soak(args: argparse.Namespace) -> int:
-    from swarm.errors import UserError
     from swarm.faults import soak
 
-    if args.vehicles < 1 or args.seconds <= 0 or args.rate <= 0:
-        raise UserError("--vehicles >= 1, --seconds > 0, --rate > 0")
     print(f"swarm faults soak: {args.vehicles} vehicles (SITL child process, real time), bridge at {args.rate:g} Hz "
           f"for {args.seconds:g} s", flush=True)
     result = soak(args.vehicles, args.seconds, args.rate, args.sample, say=lambda s: print(s, flush=True))
@@ -124,6 +142,6 @@ def run_soak(args: argparse.Namespace) -> int:
     for row in result["latency_by_minute_ms"]:
         print(f"  minute {row['minute']:2d}: p50 {row['p50']:.2f} ms, p99 {row['p99']:.2f} ms")
     if args.json:
-        with open(args.json, "w") as f:
+        with _create(args.json) as f:
             json.dump(result, f, indent=2)
     return 0

@@ -8,9 +8,11 @@ import sys
 import threading
 from dataclasses import dataclass
 
-import numpy as np
-
+from swarm import options
 from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario_from_args
+
+
+ALT_MAX_M = 10_000.0     # project choice: a takeoff altitude no multicopter reaches is a typo
 
 
 def register(subparsers) -> None:
@@ -20,25 +22,28 @@ def register(subparsers) -> None:
                     "udpin:HOST:PORT, udpout:HOST:PORT, /dev/ttyACM0,57600), download the fence (NFZs) and the "
                     "rally point (PA), follow the enemy from ADSB_VEHICLE, and send one setpoint per vehicle per "
                     "tick. The i-th --connect is pursuer slot i. Vehicles are armed only with --arm. Ctrl-C or any "
-                    "fatal error puts every vehicle in hold (LOITER) before exiting.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                    "fatal error puts every vehicle in hold (LOITER) before exiting.")
     p.add_argument("--policy", default=None, metavar="SPEC",
                    help="scripted | hunting | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
     where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("--connect", action="append", metavar="URL", help="one vehicle's connection string")
-    where.add_argument("--sitl", type=int, metavar="N", help="start a SITL with N pursuers and fly it")
+    where.add_argument("--connect", action="append", metavar="URL", type=options.mavlink_url,
+                       help="one vehicle's connection string")
+    where.add_argument("--sitl", type=options.positive_int, metavar="N",
+                       help="start a SITL with N pursuers (at most the scenario's n_pursuers_max) and fly it")
     p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity",
                    help="setpoints: velocity + yaw (LOCAL_NED) or acceleration + yaw rate (BODY_NED)")
     p.add_argument("--arm", action="store_true", help="arm the named vehicles (never without this flag)")
-    p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default one tick per world step)")
+    p.add_argument("--rate", type=options.rate_hz, metavar="HZ", help="control rate (default one tick per world step)")
     p.add_argument("--lockstep", action="store_true",
                    help="the vehicles are a lockstep SITL: tick on each telemetry instant (with --sitl: start it so)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop (and hold) after S seconds of flight")
-    p.add_argument("--connect-timeout", type=float, default=10.0, metavar="S",
+    p.add_argument("--duration", type=options.positive_seconds, metavar="S",
+                   help="stop (and hold) after S seconds of flight (default: until the episode ends)")
+    p.add_argument("--connect-timeout", type=options.positive_seconds, default=10.0, metavar="S",
                    help="seconds to wait for each vehicle's HEARTBEAT")
-    p.add_argument("--alt", type=float, default=30.0, metavar="M", help="takeoff altitude (ArduPilot)")
+    p.add_argument("--alt", type=options.number(0, ALT_MAX_M, lo_open=True), default=30.0, metavar="M",
+                   help="takeoff altitude above home (ArduPilot)")
     g = p.add_argument_group("with --sitl")
-    g.add_argument("--seed", type=int, default=0, help="SITL episode seed")
+    g.add_argument("--seed", type=options.seed, default=0, help="SITL episode seed")
     g.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy flown by the SITL (a SPEC as for swarm eval, +safety included)")
     g.add_argument("--px4", action="store_true", help="the SITL announces PX4 (OFFBOARD) instead of ArduPilot")
     add_scenario_args(p)
@@ -116,6 +121,8 @@ def fly_bridge(cfg, policy, options, log, should_stop=None, say=print):
 
 
 def summary(report) -> str:
+    import numpy as np
+
     c = report.control
     lat = np.array(c.latency_s) * 1e3
     figures = f"p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms" if len(lat) else "n/a"
@@ -128,7 +135,6 @@ def run(args: argparse.Namespace) -> int:
     from bridge.session import BridgeOptions
     from bridge.setpoints import SetpointMode
     from policies.loader import default_spec
-    from swarm.errors import UserError
 
     cfg = scenario_from_args(args)
     spec = args.policy or default_spec("pursuers")
@@ -140,23 +146,28 @@ def run(args: argparse.Namespace) -> int:
     policy = load(spec, cfg, "pursuers")
     sitl = None
     if args.sitl is not None:
-        if not 1 <= args.sitl <= cfg.n_pursuers_max:
-            raise UserError(f"--sitl {args.sitl}: allowed range is [1, {cfg.n_pursuers_max}] (n_pursuers_max)")
+        options.check_range("--sitl", args.sitl, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
         sitl = start_sitl(cfg, args.sitl, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4,
                           signing_key=key)
         urls = [e["tcp"] for e in sitl.sitl.endpoints]
         print(f"swarm fly: SITL with {args.sitl} vehicle(s) ({'PX4' if args.px4 else 'ArduPilot'}, "
               f"{'lockstep' if args.lockstep else 'real time'}, seed {args.seed})")
     else:
+        options.check_url_ports_free("--connect", args.connect)   # before the run log: a port in use is a typo
         urls = args.connect
-    log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}",
-                               checkpoint=checkpoint_of(spec))
-    options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep, signing_key=key,
-                            rate_hz=args.rate, connect_timeout_s=args.connect_timeout, alt_m=args.alt,
-                            duration_s=args.duration)
+    try:
+        log, folder = open_run_log(args, "fly", cfg, args.seed if sitl else None, f"pursuers={spec}",
+                                   checkpoint=checkpoint_of(spec))
+    except BaseException:
+        if sitl is not None:
+            sitl.stop()
+        raise
+    bridge_options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep,
+                                   signing_key=key, rate_hz=args.rate, connect_timeout_s=args.connect_timeout,
+                                   alt_m=args.alt, duration_s=args.duration)
     status = "failed"
     try:
-        report = fly_bridge(cfg, policy, options, log, should_stop=(lambda: sitl.over) if sitl else None)
+        report = fly_bridge(cfg, policy, bridge_options, log, should_stop=(lambda: sitl.over) if sitl else None)
         status = "completed"
     finally:
         if sitl is not None:

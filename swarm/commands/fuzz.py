@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from swarm import options
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -17,15 +19,18 @@ def register(subparsers) -> None:
                     "and state changes; exits 1 if either is not 0. Kinds: sim/sitl/fuzz_frames.py.")
     sub = p.add_subparsers(dest="target", metavar="TARGET", required=True)
     s = sub.add_parser("sitl", help="fuzz the SITL", description=p.description)
-    s.add_argument("--frames", type=int, default=0, metavar="N", help="stop after N frames (default: no limit)")
-    s.add_argument("--seconds", type=float, default=60.0, metavar="S",
+    s.add_argument("--frames", type=options.non_negative_int, default=0, metavar="N",
+                   help="stop after N frames (default 0: no limit)")
+    s.add_argument("--seconds", type=options.non_negative_seconds, default=60.0, metavar="S",
                    help="stop after S seconds (default 60; 0: only --frames)")
-    s.add_argument("--seed", type=int, default=0, help="seed of the input generator (a finding names it)")
+    s.add_argument("--seed", type=options.seed, default=0, help="seed of the input generator (a finding names it)")
     s.add_argument("--signed", action="store_true",
                    help="sign the SITL's links with a fresh random key; adds unsigned, wrongly signed, MAVLink 1 "
                         "and replayed frames")
-    s.add_argument("--n-pursuers", type=int, default=3, metavar="N", help="vehicles served (>= 3, default 3)")
-    s.add_argument("--batch", type=int, default=20, metavar="K", help="inputs between state checks (default 20)")
+    s.add_argument("--n-pursuers", type=options.integer(3, int(options.scenario_range("n_pursuers_max")[1])), default=3, metavar="N",
+                   help="vehicles served (one with a setpoint, one in LOITER, one waiting, and more)")
+    s.add_argument("--batch", type=options.integer(1, options.BATCH_MAX), default=20, metavar="K",
+                   help="inputs between state checks")
     s.add_argument("--json", action="store_true", help="print the report as JSON")
     s.set_defaults(func=run)
     b = sub.add_parser(
@@ -33,11 +38,13 @@ def register(subparsers) -> None:
         description="Flies one lockstep episode twice through a relay, clean and with hostile telemetry injected "
                     "after real frames (broken copies, noise, unknown ids, spoofed sources, NaN fields); the two "
                     "flights must be equal bit for bit and the bridge must not stop. Exits 1 otherwise.")
-    b.add_argument("--steps", type=int, default=200, metavar="N", help="world steps to fly (default 200)")
-    b.add_argument("--seed", type=int, default=0, help="episode and generator seed")
-    b.add_argument("--rate", type=float, default=0.3, metavar="P",
-                   help="chance of hostile frames after each real one (default 0.3)")
-    b.add_argument("--n-pursuers", type=int, default=3, metavar="N", help="vehicles (default 3)")
+    b.add_argument("--steps", type=options.positive_int, default=200, metavar="N",
+                   help="world steps to fly")
+    b.add_argument("--seed", type=options.seed, default=0, help="episode and generator seed")
+    b.add_argument("--rate", type=options.number(0, 1, lo_open=True), default=0.3, metavar="P",
+                   help="chance of hostile frames after each real one")
+    b.add_argument("--n-pursuers", type=options.positive_int, default=3, metavar="N",
+                   help="vehicles, at most the scenario's n_pursuers_max")
     b.add_argument("--no-nan", action="store_true", help="leave out telemetry with NaN / infinite fields")
     b.set_defaults(func=run_bridge)
 
@@ -52,10 +59,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.sitl.fuzz import FuzzError, run_fuzz
     from swarm.errors import UserError
 
-    if args.frames < 0 or args.seconds < 0 or (args.frames == 0 and args.seconds == 0):
-        raise UserError("give --frames N > 0 or --seconds S > 0")
-    if args.batch < 1:
-        raise UserError("--batch must be at least 1")
+    if args.frames == 0 and args.seconds == 0:
+        raise UserError("--frames 0 --seconds 0: give --frames N > 0 or --seconds S > 0 (either ends the run)")
     last = [0.0]
 
     def progress(report) -> None:
@@ -89,13 +94,9 @@ def run_bridge(args: argparse.Namespace) -> int:
     from sim.config import ScenarioConfig
     from sim.sitl.fuzz_frames import HostileTelemetry
     from swarm.bridge_fuzz import fuzz_bridge
-    from swarm.errors import UserError
 
-    if args.steps < 1 or not 0 < args.rate <= 1 or args.n_pursuers < 1:
-        raise UserError("--steps >= 1, --rate in (0, 1], --n-pursuers >= 1")
     cfg = ScenarioConfig()
-    if args.n_pursuers > cfg.n_pursuers_max:
-        raise UserError(f"--n-pursuers at most {cfg.n_pursuers_max}")
+    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
     kinds = tuple(k for k in HostileTelemetry.KINDS if not (args.no_nan and k == "nan_telemetry"))
     r = fuzz_bridge(cfg, pursuers, evader, args.steps, args.seed, args.n_pursuers, args.rate, kinds)
     print(f"swarm fuzz bridge (seed {args.seed}): {r.injected} hostile inputs over {r.steps} steps "

@@ -6,15 +6,18 @@ import argparse
 import re
 from pathlib import Path
 
+from swarm import options
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "replay", help="replay a run log (MCAP) into Rerun: an .rrd file or a live viewer",
         description="Read RUN.mcap (also one cut short by a crash) and draw the same picture the live run drew. "
                     "Without --rrd or --rerun it writes RUN.rrd beside the log.")
-    p.add_argument("run", type=Path, metavar="RUN.mcap", help="a run log written by any swarm command")
-    p.add_argument("--rrd", type=Path, metavar="OUT.rrd", help="save the recording to this file")
-    p.add_argument("--rerun", nargs="?", const="spawn", metavar="URL",
+    p.add_argument("run", type=options.existing_file, metavar="RUN.mcap", help="a run log written by any swarm command")
+    p.add_argument("--rrd", type=options.output_file_path, metavar="OUT.rrd",
+                   help="save the recording to this file (default: RUN.rrd beside the log, without --rerun)")
+    p.add_argument("--rerun", nargs="?", const="spawn", metavar="URL", type=options.rerun_target,
                    help="stream to a viewer: a gRPC URL (rerun+http://HOST:PORT/proxy), or no value to spawn one")
     p.add_argument("--to-bridge", action="store_true",
                    help="fly the bridge again on the recorded telemetry frames (with the logged policy and scenario) and "

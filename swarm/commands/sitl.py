@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import ipaddress
+import math
+
+from swarm import options
 
 
 def register(subparsers) -> None:
@@ -13,36 +15,43 @@ def register(subparsers) -> None:
                     "(with --udp it also streams to UDP 14540+i). Vehicles start disarmed in STABILIZE; the "
                     "enemy starts when every pursuer is armed in GUIDED (or after --enemy-delay). After an "
                     "episode ends the next one starts with the next seed. Protocol: docs/SITL.md.")
-    p.add_argument("--scenario", metavar="TOML", help="scenario file (default: the built-in scenario)")
-    p.add_argument("--n-pursuers", type=int, default=3, metavar="N", help="pursuers served (default 3)")
-    p.add_argument("--nfz", type=int, metavar="K", help="number of no-fly zones (scenario n_nfz)")
-    p.add_argument("--seed", type=int, default=0, help="seed of episode 0; episode k uses seed+k (default 0)")
-    p.add_argument("--speed-ratio", type=float, metavar="R", help="enemy/pursuer max speed (scenario speed_ratio)")
+    p.add_argument("--scenario", metavar="TOML", type=options.existing_file,
+                   help="scenario file (default: the built-in scenario)")
+    p.add_argument("--n-pursuers", type=options.scenario_field("n_pursuers_max"), default=3, metavar="N",
+                   help="pursuers served")
+    p.add_argument("--nfz", type=options.scenario_field("n_nfz"), metavar="K",
+                   help="number of no-fly zones (default: the scenario's n_nfz)")
+    p.add_argument("--seed", type=options.seed, default=0, help="seed of episode 0; episode k uses seed+k")
+    p.add_argument("--speed-ratio", type=options.scenario_field("speed_ratio"), metavar="R",
+                   help="enemy/pursuer max speed (default: the scenario's speed_ratio)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
-                   help="enemy policy: scripted, pretrained, a checkpoint PATH or module:function (default scripted); "
-                        "with +safety appended it flies through the enemy's safety layer (policies.safety)")
+                   help="enemy policy: scripted, pretrained, a checkpoint PATH or module:function; with +safety "
+                        "appended it flies through the enemy's safety layer (policies.safety)")
     clock = p.add_mutually_exclusive_group()
     clock.add_argument("--lockstep", action="store_true",
                        help="step the world when every armed GUIDED vehicle has sent a setpoint (with a timeout)")
-    clock.add_argument("--speedup", type=float, default=1.0, metavar="F", help="real time times F (default 1)")
-    p.add_argument("--lockstep-timeout", type=float, default=1.0, metavar="S",
-                   help="wall seconds a silent client may hold a lockstep step (default 1)")
-    p.add_argument("--enemy-delay", type=float, metavar="S",
-                   help="simulated seconds after an episode's reset until the enemy starts anyway")
-    p.add_argument("--episodes", type=int, default=0, metavar="N", help="stop after N episodes (default: never)")
+    clock.add_argument("--speedup", type=options.speedup, default=1.0, metavar="F", help="real time times F")
+    p.add_argument("--lockstep-timeout", type=options.positive_seconds, default=1.0, metavar="S",
+                   help="wall seconds a silent client may hold a lockstep step")
+    p.add_argument("--enemy-delay", type=options.non_negative_seconds, metavar="S",
+                   help="simulated seconds after an episode's reset until the enemy starts anyway (default: when "
+                        "every pursuer is armed in GUIDED)")
+    p.add_argument("--episodes", type=options.non_negative_int, default=0, metavar="N",
+                   help="stop after N episodes (default 0: never)")
     p.add_argument("--udp", action="store_true", help="also stream to UDP 127.0.0.1:14540+i (PX4 convention)")
-    p.add_argument("--stream-all", nargs="?", type=float, const=4.0, default=0.0, metavar="HZ",
-                   help="stream all telemetry to every TCP client from the start (default rate 4 Hz)")
+    p.add_argument("--stream-all", nargs="?", type=options.number(0, options.RATE_MAX_HZ), const=4.0, default=0.0,
+                   metavar="HZ", help="stream all telemetry to every TCP client from the start, at HZ (4 with no "
+                                      "value; default 0: only what clients ask for)")
     p.add_argument("--px4", action="store_true", help="announce as PX4 (OFFBOARD) instead of ArduPilot copter")
-    p.add_argument("--base-port", type=int, default=5760, metavar="P",
+    p.add_argument("--base-port", type=options.port_or_zero, default=5760, metavar="P",
                    help="TCP port of vehicle 0; vehicle i uses P+10*i (0: free ports)")
-    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS",
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS", type=options.ip_address,
                    help="address to listen on (default 127.0.0.1; anything else exposes the vehicles and needs a "
                         "signing key or --insecure-bind)")
     p.add_argument("--insecure-bind", action="store_true",
                    help="allow --bind on a non-loopback address without a signing key (anyone who reaches it can "
                         "command the vehicles)")
-    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON[,ALT]",
+    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON[,ALT]", type=geodetic_home,
                    help="geodetic origin of the world's south-west corner (deg, deg, m AMSL)")
     from swarm.common import add_log_args
     from swarm.signing import add_signing_args
@@ -52,47 +61,49 @@ def register(subparsers) -> None:
 
 
 def _scenario(args: argparse.Namespace):
-    from sim.config import ScenarioConfig
+    """The scenario with the flags applied; n_pursuers_max is raised to --n-pursuers (the world's slot count)."""
+    from sim.config import ConfigError, ScenarioConfig
     from swarm.common import load_scenario
+    from swarm.errors import UserError
 
     cfg = load_scenario(args.scenario) if args.scenario else ScenarioConfig()
-    changes = {}
-    if args.nfz is not None:
-        changes["n_nfz"] = args.nfz
-    if args.speed_ratio is not None:
-        changes["speed_ratio"] = args.speed_ratio
-    if args.n_pursuers > cfg.n_pursuers_max:
-        changes["n_pursuers_max"] = args.n_pursuers
-    return cfg.replace(**changes) if changes else cfg
-
-
-def _origin(text: str):
-    from sim.sitl.geo import Origin
-    from swarm.cli import UserError
-
+    flags = {"n_nfz": ("--nfz", args.nfz), "speed_ratio": ("--speed-ratio", args.speed_ratio),
+             "n_pursuers_max": ("--n-pursuers", args.n_pursuers if args.n_pursuers > cfg.n_pursuers_max else None)}
+    changes = {name: value for name, (_, value) in flags.items() if value is not None}
     try:
-        parts = [float(x) for x in text.split(",")]
+        return cfg.replace(**changes) if changes else cfg
+    except ConfigError as err:
+        named = " ".join(f"{flag} {value}" for flag, value in flags.values() if value is not None)
+        raise UserError(f"{named}: {err}") from None
+
+
+def geodetic_home(text: str) -> tuple[float, ...]:
+    """A type: LAT,LON[,ALT] in degrees and metres (sim.sitl.geo.Origin's fields, without importing it here)."""
+    try:
+        parts = tuple(float(x) for x in text.split(","))
     except ValueError:
-        parts = []
-    if len(parts) not in (2, 3) or not (-90 <= parts[0] <= 90 and -180 <= parts[1] <= 180):
-        raise UserError(f"--home {text!r}: expected LAT,LON[,ALT] in degrees (and metres)")
-    return Origin(*parts)
+        parts = ()
+    if (len(parts) not in (2, 3) or not all(math.isfinite(x) for x in parts)
+            or not (-90 <= parts[0] <= 90 and -180 <= parts[1] <= 180)):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON[,ALT] with LAT in [-90, 90], LON in "
+                                         f"[-180, 180] degrees and ALT in metres")
+    return parts
 
 
 def options_from_args(args: argparse.Namespace):
     import sys
 
+    from sim.sitl.geo import Origin
     from sim.sitl.modes import Flavor
     from sim.sitl.server import SitlOptions, is_loopback
     from swarm.cli import UserError
     from swarm.signing import key_from_args
 
-    try:
-        ipaddress.ip_address(args.bind)
-    except ValueError:
-        raise UserError(f"--bind {args.bind!r} is not an IP address") from None
-    if args.speedup <= 0 or args.lockstep_timeout <= 0:
-        raise UserError("--speedup and --lockstep-timeout must be > 0")
+    last_port = args.base_port + 10 * (args.n_pursuers - 1)
+    if args.base_port and last_port > options.PORT_MAX:
+        raise UserError(f"--base-port {args.base_port}: vehicle {args.n_pursuers - 1} would listen on {last_port}; "
+                        f"must be at most {options.PORT_MAX - 10 * (args.n_pursuers - 1)} for {args.n_pursuers} "
+                        f"vehicles (or 0: free ports)")
     key = key_from_args(args)
     insecure = getattr(args, "insecure_bind", False)
     if not is_loopback(args.bind) and key is None:
@@ -105,22 +116,19 @@ def options_from_args(args: argparse.Namespace):
         n_pursuers=args.n_pursuers, seed=args.seed, host=args.bind, tcp_base_port=args.base_port, udp=args.udp,
         lockstep=args.lockstep, speedup=args.speedup, lockstep_timeout_s=args.lockstep_timeout,
         enemy_delay_s=args.enemy_delay, episodes=args.episodes, stream_all_hz=args.stream_all,
-        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT, origin=_origin(args.home), signing_key=key,
+        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT, origin=Origin(*args.home), signing_key=key,
         insecure_bind=insecure)
 
 
 def run(args: argparse.Namespace) -> int:
     from sim.sitl.server import Sitl, SitlError
     from swarm.cli import UserError
-    from swarm.common import load_policy_arg
+    from swarm.common import load_policy_arg, open_run_log
 
     cfg = _scenario(args)
-    options = options_from_args(args)
+    sitl_options = options_from_args(args)
     evader = load_policy_arg(args.evader, cfg, "evader")
-
-    from swarm.common import open_run_log
-
-    log, folder = open_run_log(args, "sitl", cfg, args.seed, policy=f"evader={args.evader}")
+    log = None
 
     def report(ep) -> None:
         line = f"episode {ep.index} (seed {args.seed + ep.index}): {ep.outcome.name} after {int(ep.world.step[0])} steps"
@@ -131,19 +139,25 @@ def run(args: argparse.Namespace) -> int:
     def log_step(ep, result, sim_time_s: float) -> None:
         log.log_world(ep.world, cfg, sim_time_s=sim_time_s, rewards=result.rewards)
 
-    sitl = Sitl(cfg, options, evader, on_episode_end=report, on_step=None if log is None else log_step)
     try:
+        sitl = Sitl(cfg, sitl_options, evader, on_episode_end=report)
         endpoints = sitl.open()
     except SitlError as err:
-        if log is not None:
-            log.close(f"failed: {err}")
-        raise UserError(str(err)) from None
+        bind = f"--bind {args.bind} --base-port {args.base_port}: " if "cannot bind" in str(err) else ""
+        raise UserError(f"{bind}{err}") from None
+    # the run log only once every port is bound: a port in use leaves no run folder behind
+    try:
+        log, folder = open_run_log(args, "sitl", cfg, args.seed, policy=f"evader={args.evader}")
+    except BaseException:
+        sitl.close()
+        raise
+    sitl.on_step = None if log is None else log_step
     flavor = "PX4" if args.px4 else "ArduPilot copter"
     clock = "lockstep" if args.lockstep else f"real time x{args.speedup:g}"
     print(f"swarm sitl: {len(endpoints)} vehicles ({flavor}), {clock}, seed {args.seed}; Ctrl-C to stop")
-    if options.signing_key is not None:
+    if sitl_options.signing_key is not None:
         from swarm.signing import fingerprint
-        print(f"  MAVLink 2 signing on (key fingerprint {fingerprint(options.signing_key)}): unsigned, wrongly "
+        print(f"  MAVLink 2 signing on (key fingerprint {fingerprint(sitl_options.signing_key)}): unsigned, wrongly "
               f"signed and replayed frames are refused")
     for ep in endpoints:
         extra = f"  streams to {ep['udp']}" if "udp" in ep else ""

@@ -20,33 +20,44 @@ import json
 import sys
 from pathlib import Path
 
-from sim.config import ConfigError
-from policies.checkpoint import CheckpointError
-from policies.config import ALGOS, TrainConfig
-from policies.train import train
+from swarm import options
 from swarm.cluster import add_ray_args, open_pool
+
+# policies.config.ALGOS, spelled out so that building the parser does not import torch (tests/test_cli_errors.py
+# checks the two agree)
+ALGOS = ("td3", "ga-td3", "gm-td3")
+THREADS_MAX = 1024          # more torch threads than any machine here has cores is a typo
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("train", help="train pursuers with TD3 / GA-TD3 / GM-TD3",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=__doc__, formatter_class=options.RawDescriptionDefaultsOnceFormatter)
+    # The defaults named below are TrainConfig's (a --config file's, when given); tests/test_cli_errors.py checks them
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default gm-td3)")
-    p.add_argument("--episodes", type=int, help="training episodes (default 3000, as in the paper)")
-    p.add_argument("--seed", type=int, help="root seed (default 0)")
-    p.add_argument("--out", type=Path, help="run folder (default runs/<algo>-s<seed>)")
+    p.add_argument("--episodes", type=options.episodes, help="training episodes (default 3000, as in the paper)")
+    p.add_argument("--seed", type=options.seed, help="root seed (default 0)")
+    p.add_argument("--out", type=options.output_dir_path, metavar="DIR",
+                   help="run folder (default runs/<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
-    p.add_argument("--config", type=Path, help="TOML training config ([train], [td3], [evo], [scenario] tables)")
-    p.add_argument("--evader", help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint (PATH+safety: "
-                        "flown through the enemy's safety layer, policies.safety)")
-    p.add_argument("--population", type=int, help="population size K (GA-TD3 / GM-TD3)")
-    p.add_argument("--grad-steps", type=int, help="TD3 gradient steps per generation")
-    p.add_argument("--threads", type=int, help="torch threads (default 1)")
+    p.add_argument("--config", type=options.existing_file, metavar="FILE",
+                   help="TOML training config ([train], [td3], [evo], [scenario] tables)")
+    p.add_argument("--evader", metavar="SPEC",
+                   help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint (PATH+safety: flown through "
+                        "the enemy's safety layer, policies.safety) (default td3)")
+    p.add_argument("--population", type=options.integer(2, options.BATCH_MAX), metavar="K",
+                   help="population size K (GA-TD3 / GM-TD3; default 8)")
+    p.add_argument("--grad-steps", type=options.non_negative_int, metavar="N",
+                   help="TD3 gradient steps per generation (default 400)")
+    p.add_argument("--threads", type=options.integer(1, THREADS_MAX), metavar="N", help="torch threads (default 1)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_ray_args(p, "each generation's rollouts (the learner stays in this process)")
     p.set_defaults(func=run)
 
 
-def build_config(args: argparse.Namespace) -> TrainConfig:
+def build_config(args: argparse.Namespace):
+    """The TrainConfig: --config (or a resumed run's config.json) with the flags applied, validated."""
+    from policies.config import TrainConfig
+
     out = args.out
     if args.config:
         cfg = TrainConfig.load(args.config)
@@ -63,7 +74,28 @@ def build_config(args: argparse.Namespace) -> TrainConfig:
     return cfg
 
 
+def check_files(cfg, out: Path | None, resume: bool) -> None:
+    """UserError for a file the run needs and does not have, before train() makes the run folder (a missing enemy
+    checkpoint would otherwise leave an empty run folder behind)."""
+    from policies.loader import SAFETY_SUFFIX
+    from policies.train import STATE_FILE
+    from swarm.errors import UserError
+
+    if resume and not (out / STATE_FILE).is_file():
+        raise UserError(f"--resume: {out / STATE_FILE}: no checkpoint to resume from (--out names the run folder)")
+    named = [("evader", cfg.evader)] + [("more_evaders", spec) for spec in cfg.more_evaders]
+    if cfg.init_actor not in ("", "imitation", "zero"):
+        named.append(("init_actor", cfg.init_actor))
+    for key, spec in named:
+        path = Path(spec.removesuffix(SAFETY_SUFFIX))
+        if spec not in ("td3", "scripted") and not path.is_file():
+            raise UserError(f"{key} {spec}: no such checkpoint file {str(path)!r}")
+
+
 def run(args: argparse.Namespace) -> int:
+    from policies.checkpoint import CheckpointError
+    from policies.train import train
+    from sim.config import ConfigError
     from swarm.cli import UserError
 
     try:
@@ -71,6 +103,7 @@ def run(args: argparse.Namespace) -> int:
     except ConfigError as err:
         raise UserError(str(err)) from None
     out = args.out or Path("runs") / f"{cfg.algo}-s{cfg.seed}"
+    check_files(cfg, out, args.resume)
     pool = open_pool(args, cfg.torch_threads)
     bar = None
     if not args.no_progress:

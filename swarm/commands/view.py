@@ -7,6 +7,8 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+from swarm import options
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
@@ -14,22 +16,27 @@ def register(subparsers) -> None:
         description="Open the native Rerun viewer, or with --web serve Rerun's web viewer (for a headless machine: "
                     "forward the port, e.g. ssh -L 9090:127.0.0.1:9090). A .mcap run log is replayed to a "
                     "temporary .rrd first, so it shows the run's own picture.")
-    p.add_argument("path", type=Path, metavar="RUN.mcap|RUN.rrd")
+    p.add_argument("path", type=options.existing_file, metavar="RUN.mcap|RUN.rrd")
     p.add_argument("--web", action="store_true", help="serve the web viewer instead of opening a window")
-    p.add_argument("--bind", default="127.0.0.1",
+    p.add_argument("--bind", default="127.0.0.1", metavar="ADDRESS", type=options.ip_address,
                    help="address the web viewer and its gRPC server listen on (default 127.0.0.1: this machine only)")
-    p.add_argument("--port", type=int, default=9090, help="web viewer HTTP port (default 9090)")
-    p.add_argument("--grpc-port", type=int, default=9876, help="gRPC port the web viewer streams from (default 9876)")
+    p.add_argument("--port", type=options.port, default=9090, metavar="PORT", help="web viewer HTTP port")
+    p.add_argument("--grpc-port", type=options.port, default=9876, metavar="PORT",
+                   help="gRPC port the web viewer streams from")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from logs.rerun_tools import viewer_binary
     from swarm.cli import UserError
 
     path: Path = args.path
-    if not path.is_file():
-        raise UserError(f"{path}: no such file")
+    if args.web:   # the viewer binds them after start-up and fails with its own report; refuse a port in use now
+        if args.port == args.grpc_port:
+            raise UserError(f"--port {args.port} --grpc-port {args.grpc_port}: must be two different ports")
+        options.check_free_port(f"--port {args.port}", args.bind, args.port)
+        options.check_free_port(f"--grpc-port {args.grpc_port}", args.bind, args.grpc_port)
+    from logs.rerun_tools import viewer_binary
+
     with tempfile.TemporaryDirectory(prefix="swarm-view-") as tmp:
         rrd = path if path.suffix == ".rrd" else _replay_to_rrd(path, Path(tmp) / f"{path.stem}.rrd")
         cmd = [str(viewer_binary()), str(rrd)]
