@@ -143,7 +143,8 @@ def run(args: argparse.Namespace) -> int:
         sitl = Sitl(cfg, sitl_options, evader, on_episode_end=report)
         endpoints = sitl.open()
     except SitlError as err:
-        bind = f"--bind {args.bind} --base-port {args.base_port}: " if "cannot bind" in str(err) else ""
+        ports = f"--bind {args.bind} --base-port {args.base_port}" + (" --udp (local UDP 14580+i)" if args.udp else "")
+        bind = f"{ports}: " if "cannot bind" in str(err) else ""
         raise UserError(f"{bind}{err}") from None
     # the run log only once every port is bound: a port in use leaves no run folder behind
     try:
