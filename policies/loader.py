@@ -4,6 +4,11 @@ Specs:
 - `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
 - `hunting` (pursuers only): the scripted pursuit with a hunter sent after an enemy that stands off
   (`policies.hunting.pursuers`);
+- `planning`, `feinting` (enemy only): reference attackers of our own (`policies.enemies.ATTACKERS`): one that
+  re-plans its approach to the PA edge every step by its time advantage over the pursuers' reach, one that threatens
+  a side and attacks the far one; each load is a fresh policy (they keep a little state per episode);
+- `suite` (enemy only): the reference suite, several enemies (`policies.enemies.suite.SUITE`); not one policy, so
+  `load_policy` refuses it and `swarm eval --evader suite` flies each member on the same episodes;
 - `module:function`: any importable callable `fn(world, cfg) -> [B, A, 2]`;
 - a path to a checkpoint (`.pt`): a trained actor, loaded against the scenario's observation spec;
 - `pretrained`: the shipped checkpoint for that side under `policies/pretrained/` (`PRETRAINED`): for the pursuers
@@ -29,6 +34,7 @@ PRETRAINED = {"pursuers": PRETRAINED_DIR / "residual_hunting_three_enemies_pursu
               "evader": PRETRAINED_DIR / "evader.pt"}
 SIDES = ("pursuers", "evader")
 SAFETY_SUFFIX = "+safety"
+SUITE_SPEC = "suite"          # the reference enemy suite (policies.enemies.suite)
 
 
 def spec_name(spec: str) -> str:
@@ -52,6 +58,18 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
             raise PolicySpecError(f"policy {spec!r}: {SAFETY_SUFFIX} is the enemy's safety layer "
                                   f"(policies.safety); the pursuit has its own rules")
         spec = spec.removesuffix(SAFETY_SUFFIX)
+    from policies.enemies import ATTACKERS
+    if spec in ATTACKERS or spec == SUITE_SPEC:
+        if side != "evader":
+            raise PolicySpecError(f"policy {spec!r} is an enemy (policies.enemies); the pursuit has none")
+        if spec == SUITE_SPEC:
+            raise PolicySpecError(f"policy {spec!r} is several enemies (policies.enemies.suite.SUITE), not one: "
+                                  f"fly it with `swarm eval --evader {SUITE_SPEC}`")
+        policy = ATTACKERS[spec]()
+        if safety:
+            from policies.safety import shielded
+            return shielded(policy)
+        return policy
     if spec == "pretrained":
         path = PRETRAINED[side]
         if not path.exists():
@@ -74,8 +92,8 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     elif ":" in spec:
         policy = _import_callable(spec)
     else:
-        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'pretrained', a checkpoint "
-                              f"path nor 'module:function'")
+        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'planning', 'feinting', "
+                              f"'pretrained', a checkpoint path nor 'module:function'")
     if safety:
         from policies.safety import shielded
         return shielded(policy)

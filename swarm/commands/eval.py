@@ -21,8 +21,10 @@ def register(subparsers) -> None:
                    help="scripted | hunting | pretrained | PATH.pt | module:function (default: the shipped policy if "
                         "there is one, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
-                   help="scripted | PATH.pt | module:function; append +safety to fly it through the enemy's safety "
-                        "layer (policies.safety), e.g. policies/pretrained/cotrained_evader.pt+safety")
+                   help="scripted | planning | feinting | PATH.pt | module:function; append +safety to fly it through "
+                        "the enemy's safety layer (policies.safety), e.g. policies/pretrained/cotrained_evader.pt+safety; "
+                        "suite: every reference enemy (policies.enemies.suite) on the same episodes, one row each, "
+                        "the worst case the headline")
     p.add_argument("--episodes", type=options.episodes, default=500, help="episodes to fly")
     p.add_argument("--seed", type=options.seed, default=1000,
                    help="evaluation seed (training uses other seeds: keep evaluation seeds held out)")
@@ -58,6 +60,9 @@ def run(args: argparse.Namespace) -> int:
     pursuer_spec = args.pursuers or default_spec("pursuers")
     pursuers = load_policy_arg(pursuer_spec, cfg, "pursuers")
     baseline = load_policy_arg(args.paired_with, cfg, "pursuers") if args.paired_with else None
+    if args.evader == "suite":           # the reference enemy suite: every member on the same episodes
+        from swarm.eval_suite import run_suite
+        return run_suite(args, cfg, pursuer_spec, pursuers, baseline)
     evader = load_policy_arg(args.evader, cfg, "evader")
     pool = open_pool(args)
     episodes = pool.run_episodes if pool is not None else run_episodes
