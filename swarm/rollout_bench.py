@@ -18,7 +18,8 @@ import numpy as np
 import torch
 
 CONFIG = Path(__file__).resolve().parent.parent / "policies" / "pretrained" / "gm_td3.toml"
-ROUNDS = 3
+ROUNDS = 5
+FORWARD_REPEATS = 200   # forward passes per timing of the forward alone
 
 
 class ShapeDependentForward:
@@ -82,11 +83,30 @@ def run_bench_rollout(json_out: bool = False) -> dict:
                 part = fly(plan, ids)
                 seconds = time.perf_counter() - start
             rates[name].append(int(part["enemy_steps"].sum()) / seconds)
-    figures = {"worlds": plan.n_worlds, "rounds": ROUNDS,
+    # the forward alone, on this generation's pursuer rows (one step's observations), alternating likewise
+    from policies.networks import ActorLayout, unflatten
+    from sim.observe import ACTION_DIM, OBS_DIM
+    U = plan.scenario.n_pursuers_max
+    layers = unflatten(plan.actors, ActorLayout(OBS_DIM, ACTION_DIM))
+    row_actor = np.repeat(plan.group, U)
+    obs = np.random.default_rng(0).standard_normal((len(row_actor), OBS_DIM)).astype(np.float32)
+    forward_s = {"invariant": [], "reference": []}
+    for _ in range(ROUNDS):
+        for name, kind in (("reference", ShapeDependentForward), ("invariant", RowwiseForward)):
+            forward = kind(layers, row_actor)
+            start = time.perf_counter()
+            for _ in range(FORWARD_REPEATS):
+                forward(obs)
+            forward_s[name].append((time.perf_counter() - start) / FORWARD_REPEATS)
+    figures = {"worlds": plan.n_worlds, "rounds": ROUNDS, "rows": len(row_actor),
+               "invariant_forward_ms": 1e3 * statistics.median(forward_s["invariant"]),
+               "reference_forward_ms": 1e3 * statistics.median(forward_s["reference"]),
                "invariant_world_steps_per_s": statistics.median(rates["invariant"]),
                "reference_world_steps_per_s": statistics.median(rates["reference"])}
     figures["ratio_invariant_to_reference"] = (figures["invariant_world_steps_per_s"]
                                                / figures["reference_world_steps_per_s"])
+    figures["forward_time_ratio_invariant_to_reference"] = (figures["invariant_forward_ms"]
+                                                            / figures["reference_forward_ms"])
     if json_out:
         print(json.dumps(figures, indent=2))
     else:
@@ -94,4 +114,8 @@ def run_bench_rollout(json_out: bool = False) -> dict:
         print(f"  batch-invariant forward (RowwiseForward): {figures['invariant_world_steps_per_s']:9.0f} world-steps/s")
         print(f"  shape-dependent forward (reference):      {figures['reference_world_steps_per_s']:9.0f} world-steps/s")
         print(f"  ratio invariant / reference:              {figures['ratio_invariant_to_reference']:9.2f}")
+        print(f"the actor forward alone on one step's {figures['rows']} pursuer rows, median of {ROUNDS} x "
+              f"{FORWARD_REPEATS} passes")
+        print(f"  batch-invariant: {figures['invariant_forward_ms']:.3f} ms, reference: "
+              f"{figures['reference_forward_ms']:.3f} ms, time ratio {figures['forward_time_ratio_invariant_to_reference']:.2f}")
     return figures
