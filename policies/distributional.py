@@ -76,7 +76,7 @@ class DistributionalTwinCritic(nn.Module):
     def values(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(Q1, Q2) expected values, each [B]."""
         l1, l2 = self(obs, action)
-        return expected_value(F.softmax(l1, -1), self.z), expected_value(F.softmax(l2, -1), self.z)
+        return expected_value(F.softmax(l1.float(), -1), self.z), expected_value(F.softmax(l2.float(), -1), self.z)
 
 
 def clipped_double_target(critic_target: DistributionalTwinCritic, next_obs: torch.Tensor, next_action: torch.Tensor,
@@ -84,7 +84,7 @@ def clipped_double_target(critic_target: DistributionalTwinCritic, next_obs: tor
     """[B, n_atoms] projected target: per row the target critic whose expected value is the smaller (TD3's clipped
     double Q applied to whole distributions, as FastTD3 does), shifted by the n-step reward and projected."""
     l1, l2 = critic_target(next_obs, next_action)
-    p1, p2 = F.softmax(l1, -1), F.softmax(l2, -1)
+    p1, p2 = F.softmax(l1.float(), -1), F.softmax(l2.float(), -1)      # (float32 under a bf16 autocast)
     z = critic_target.z
     lower = (expected_value(p1, z) <= expected_value(p2, z))[:, None]
     return project(torch.where(lower, p1, p2), reward, discount, z)
@@ -92,4 +92,4 @@ def clipped_double_target(critic_target: DistributionalTwinCritic, next_obs: tor
 
 def cross_entropy(logits: torch.Tensor, target_probs: torch.Tensor) -> torch.Tensor:
     """Mean over the batch of -sum_j target_j log softmax(logits)_j."""
-    return -(target_probs * F.log_softmax(logits, -1)).sum(-1).mean()
+    return -(target_probs * F.log_softmax(logits.float(), -1)).sum(-1).mean()

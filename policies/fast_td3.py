@@ -62,17 +62,17 @@ class FastTD3Config:
     seed: int = _h(0, "root seed (worlds, noise, replay sampling, initial weights)")
     n_worlds: int = _h(256, "parallel worlds stepped together")
     gamma: float = _h(0.99, "discount per 0.5 s step")
-    n_step: int = _h(3, "steps summed in each return target before bootstrapping")
+    n_step: int = _h(8, "steps summed in each return target before bootstrapping")
     reward_scale: float = _h(0.1, "the critic learns Q of reward x this (terminal +-50 becomes +-5)")
     v_min: float = _h(-25.0, "lowest atom of the critic's support (scaled return)")
     v_max: float = _h(15.0, "highest atom of the critic's support (scaled return)")
-    n_atoms: int = _h(101, "atoms of the categorical critic")
-    critic_hidden: tuple = _h((256, 256), "hidden widths of each critic")
+    n_atoms: int = _h(51, "atoms of the categorical critic")
+    critic_hidden: tuple = _h((128, 128), "hidden widths of each critic (256-wide ran at half the updates/s)")
     central_critic: bool = _h(False, "the critic also sees the teammates' observations (training only)")
     lr_actor: float = _h(3e-4, "actor learning rate (AdamW)")
     lr_critic: float = _h(3e-4, "critic learning rate (AdamW)")
     weight_decay: float = _h(0.0, "AdamW weight decay of both networks")
-    batch_size: int = _h(2048, "transitions per gradient step")
+    batch_size: int = _h(1024, "transitions per gradient step (on one core: more updates beat larger ones here)")
     updates_per_step: int = _h(2, "critic updates per env step of all worlds")
     policy_delay: int = _h(2, "critic updates per actor update")
     tau: float = _h(0.1, "soft target update rate")
@@ -93,6 +93,7 @@ class FastTD3Config:
     eval_every_s: float = _h(60.0, "wall-clock seconds between held-out evaluations")
     eval_episodes: int = _h(64, "held-out episodes per evaluation")
     eval_seed: int = _h(20_000, "seed of the held-out episodes (apart from training and the 1000-1999 test seeds)")
+    bf16: bool = _h(False, "updates under bfloat16 autocast (CPU AVX512-BF16: faster matrix products)")
     torch_threads: int = _h(1, "torch intra-op threads")
 
     @property
@@ -147,6 +148,10 @@ class FastTD3:
     def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         """One critic step on a batch of n-step transitions; every `policy_delay` steps an actor step; targets
         move by tau."""
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.cfg.bf16):
+            return self._update(batch)
+
+    def _update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
         cfg = self.cfg
         obs, boot = self.normalise(batch["obs"]), self.normalise(batch["boot_obs"])
         with torch.no_grad():
@@ -213,7 +218,9 @@ class HeldOut:
     mc_bias: float           # mean (Q - G_MC)
     mc_abs_dev: float        # mean |G_MC - mean G_MC|: the error of the best constant guess
     mc_explained: float      # 1 - mean (Q - G_MC)^2 / var G_MC (1: Q predicts every return, 0: no better than
-                             # the mean, < 0: worse)
+                             # the mean, < 0: worse). A return depends on the whole team's future, so even a
+                             # regression fitted on these returns from (obs, action) stays near 0 (measured)
+    mc_slope: float          # cov(Q, G_MC) / var Q: 1 when Q is calibrated (G rises one for one with Q)
     mc_steps: int            # pursuer steps compared (those whose discounted tail the time limit did not cut)
     seconds: float
 
@@ -282,11 +289,13 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     nan = float("nan")
     if not keep.any():
         return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
-                       nan, nan, nan, nan, 0, time.perf_counter() - t0)
+                       nan, nan, nan, nan, nan, 0, time.perf_counter() - t0)
     dev = g[keep] - g[keep].mean()
+    q_dev = qv[keep] - qv[keep].mean()
     return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
                    float(np.abs(err).mean()), float(err.mean()), float(np.abs(dev).mean()),
-                   float(1.0 - (err ** 2).mean() / max((dev ** 2).mean(), 1e-12)), int(keep.sum()),
+                   float(1.0 - (err ** 2).mean() / max((dev ** 2).mean(), 1e-12)),
+                   float((q_dev * dev).mean() / max((q_dev ** 2).mean(), 1e-12)), int(keep.sum()),
                    time.perf_counter() - t0)
 
 
@@ -442,6 +451,7 @@ def _record(run: Run, held: HeldOut, interval: dict[str, list[float]], wall_s: f
            "eval/breach_rate": held.breached / max(held.episodes, 1),
            "critic/mc_abs_err": held.mc_abs_err, "critic/mc_bias": held.mc_bias,
            "critic/mc_abs_dev": held.mc_abs_dev, "critic/mc_explained": held.mc_explained,
+           "critic/mc_slope": held.mc_slope,
            "critic/mc_steps": held.mc_steps,
            "speed/world_steps_per_s": run.world_steps / max(wall_s, 1e-9),
            "speed/sim_world_steps_per_s": run.world_steps / max(run.timers["sim"], 1e-9),
@@ -457,8 +467,10 @@ def _progress_line(r: dict) -> str:
     lo, hi = r["eval/capture_ci95"]
     return (f"[{r['time/wall_s']:6.0f} s] ratio {r['stage/speed_ratio']:.1f} (direct {r['stage/direct_share']:.0%})"
             f" | held-out capture {r['eval/capture_rate']:.0%} [{lo:.0%}, {hi:.0%}] of {r['eval/episodes']}"
-            f" | train capture {r['train/capture_rate']:.0%} of {r['train/episodes']} | critic |Q-G| {r['critic/mc_abs_err']:.2f}"
-            f" (const {r['critic/mc_abs_dev']:.2f}, bias {r['critic/mc_bias']:+.2f}, R2 {r['critic/mc_explained']:+.2f})"
+            f" | train capture {r['train/capture_rate']:.0%} of {r['train/episodes']}"
+            f" | critic |Q-G| {r['critic/mc_abs_err']:.2f}"
+            f" (const {r['critic/mc_abs_dev']:.2f}, bias {r['critic/mc_bias']:+.2f},"
+            f" R2 {r['critic/mc_explained']:+.2f}, slope {r['critic/mc_slope']:.2f})"
             f" | loss q {r.get('losses/critic', float('nan')):.3f} pi {r.get('losses/actor', float('nan')):+.2f}"
             f" | {r['speed/world_steps_per_s']:.0f} world-steps/s, {r['speed/samples_per_s']:.0f} samples/s"
             f" | {r['updates']} updates" + (" | promoted" if r["curriculum/promoted"] else ""))
