@@ -9,11 +9,14 @@ are marked `project choice` in their field docstring.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from sim.layout import Layout, LayoutError, layout_toml
 
 PAPER = "paper"
 CHOICE = "project choice"
@@ -98,8 +101,16 @@ class ScenarioConfig:
                                  "paper's reward); > 0 makes hiding until the time limit cost the enemy, so a "
                                  "co-trained enemy has a reason to attack")
 
+    # -- fixed layout (sim.layout): the `[layout]` table; None draws the whole site as above -------------------------
+    layout: Layout | None = field(default=None, metadata={"layout": True, "source": CHOICE,
+                                                          "doc": "fixed PA, NFZs and starts (sim.layout)"})
+
     def __post_init__(self) -> None:
-        for f in dataclasses.fields(self):
+        if self.layout is not None and not isinstance(self.layout, Layout):
+            raise ConfigError(f"layout = {self.layout!r}: expected a sim.layout.Layout (or a [layout] table in TOML)")
+        if self.layout is not None and self.layout.pa_radius_m is not None:   # the layout's PA radius wins
+            object.__setattr__(self, "pa_radius_m", self.layout.pa_radius_m)
+        for f in _number_fields():
             value = getattr(self, f.name)
             want_int = f.type in ("int", int)
             if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -126,6 +137,11 @@ class ScenarioConfig:
             lo, hi = getattr(self, lo_name), getattr(self, hi_name)
             if lo > hi:
                 raise ConfigError(f"{lo_name} = {lo} must not exceed {hi_name} = {hi}")
+        if self.layout is not None:
+            try:
+                self.layout.check(self)
+            except LayoutError as err:
+                raise ConfigError(str(err)) from None
         if self.pa_region_m > min(self.width_m, self.height_m):
             raise ConfigError(f"pa_region_m = {self.pa_region_m} must fit in the battlefield "
                               f"({self.width_m} x {self.height_m} m)")
@@ -156,8 +172,13 @@ class ScenarioConfig:
             raise ConfigError(f"unknown scenario key(s): {', '.join(sorted(unknown))}")
         return dataclasses.replace(self, **changes)
 
-    def to_dict(self) -> dict[str, float | int]:
-        return dataclasses.asdict(self)
+    def to_dict(self) -> dict[str, Any]:
+        """The numbers, and `layout` (its `[layout]` table) only when there is one: without a layout the dict is
+        what it was before layouts existed (run logs and checkpoints compare it)."""
+        out: dict[str, Any] = {f.name: getattr(self, f.name) for f in _number_fields()}
+        if self.layout is not None:
+            out["layout"] = self.layout.to_dict()
+        return out
 
     @classmethod
     def from_dict(cls, data: dict[str, Any], where: str = "scenario") -> "ScenarioConfig":
@@ -167,9 +188,18 @@ class ScenarioConfig:
         unknown = sorted(set(data) - known)
         if unknown:
             hint = ", ".join(unknown)
-            raise ConfigError(f"{where}: unknown key(s) {hint}; known keys: {', '.join(sorted(known))}")
+            raise ConfigError(f"{where}: unknown key(s) {hint}; known keys: {', '.join(sorted(known))} "
+                              f"(and the [layout] table)")
+        data = dict(data)
         try:
+            if "layout" in data:
+                layout = Layout.from_dict(data.pop("layout"))
+                if layout.nfz and "n_nfz" not in data:   # the listed NFZs are the site's, unless n_nfz asks for more
+                    data["n_nfz"] = len(layout.nfz)
+                data["layout"] = layout
             return cls(**data)
+        except LayoutError as err:
+            raise ConfigError(f"{where}: {err}") from None
         except ConfigError as err:
             raise ConfigError(f"{where}: {err}") from None
 
@@ -191,13 +221,20 @@ class ScenarioConfig:
     def to_toml(self) -> str:
         """The config as TOML, each value with its source and meaning as a comment."""
         lines = ["# swarm scenario (SI units, ENU world)"]
-        for f in dataclasses.fields(self):
+        for f in _number_fields():
             value = getattr(self, f.name)
             note = f.metadata["doc"] if f.metadata["source"] == PAPER else f"{CHOICE}: {f.metadata['doc']}"
             lines.append(f"{f.name} = {value!r}  # {note}")
-        return "\n".join(lines) + "\n"
+        text = "\n".join(lines) + "\n"
+        return text if self.layout is None else text + "\n" + layout_toml(self.layout.to_dict())
 
 
 def field_docs() -> list[tuple[str, Any, str, str]]:
     """(name, default, source, meaning) for each scenario field, for documentation and --help."""
-    return [(f.name, f.default, f.metadata["source"], f.metadata["doc"]) for f in dataclasses.fields(ScenarioConfig)]
+    return [(f.name, f.default, f.metadata["source"], f.metadata["doc"]) for f in _number_fields()]
+
+
+@functools.cache
+def _number_fields() -> tuple[dataclasses.Field, ...]:
+    """The numeric fields (every field but `layout`)."""
+    return tuple(f for f in dataclasses.fields(ScenarioConfig) if not f.metadata.get("layout"))

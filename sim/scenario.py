@@ -8,6 +8,8 @@
 - NFZs: centres inside the battlefield, disjoint from each other, from the PA (plus `spawn_clearance_m`) and from
   every spawn point (plus `spawn_clearance_m`). Drawn by rejection from 64 candidates each; if none fits (only in
   crowded configs) that NFZ is left out and `nfz_present` says so.
+- A fixed layout (`cfg.layout`, sim.layout) puts its parts in place through the hooks of `sim.layout_sample`,
+  which keep every draw above; with no layout the code below runs as it always has (the same random stream).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim import layout_sample
 from sim.encircle import assign_slots
 from sim.world import Outcome, World
 
@@ -36,6 +39,9 @@ def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int
 
     centre = np.array([cfg.width_m / 2, cfg.height_m / 2])
     pa = centre + (rng.random((B, 2)) - 0.5) * cfg.pa_region_m
+    layout = cfg.layout
+    if layout is not None:
+        pa = layout_sample.pa_centres(layout, cfg, rng, pa)
 
     # Pursuers: bearings 2*pi*k/n apart with +-pi/(4n) jitter, radii between the PA edge and the spawn radius.
     present = np.arange(U)[None, :] < n_per_world[:, None]                       # [B, U]
@@ -48,8 +54,14 @@ def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int
     radius = r_lo + rng.random((B, U)) * (r_hi - r_lo)
     pursuer_pos = pa[:, None, :] + radius[..., None] * np.stack([np.cos(bearing), np.sin(bearing)], axis=-1)
     pursuer_heading = rng.random((B, U)) * 2 * np.pi - np.pi
+    if layout is not None:
+        pursuer_pos, pursuer_heading = layout_sample.pursuer_starts(layout, cfg, rng, pa, pursuer_pos,
+                                                                    pursuer_heading, present)
 
-    evader_pos = _sample_evader(cfg, rng, pa)
+    if layout is None:
+        evader_pos = _sample_evader(cfg, rng, pa)
+    else:
+        evader_pos = layout_sample.enemy_starts(layout, cfg, rng, pa, _sample_evader)
     to_pa = pa - evader_pos
     evader_heading = np.arctan2(to_pa[:, 1], to_pa[:, 0])
 
@@ -62,7 +74,8 @@ def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int
     speed[:, -1] = cfg.evader_speed_min_m_s
     speed = np.where(present_all, speed, 0.0)
 
-    nfz_center, nfz_radius, nfz_present = _sample_nfz(cfg, rng, pa, pos, present_all, K)
+    fixed_nfz = layout.nfz if layout is not None else ()
+    nfz_center, nfz_radius, nfz_present = _sample_nfz(cfg, rng, pa, pos, present_all, K, fixed_nfz)
     world = World(
         pos_m=pos, speed_m_s=speed, heading_rad=heading, alive=present_all.copy(), present=present_all,
         slot=np.full((B, A), -1, dtype=np.int64), n_slots=np.zeros(B, dtype=np.int64),
@@ -73,13 +86,17 @@ def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int
     return assign_slots(world)
 
 
-def _sample_evader(cfg: ScenarioConfig, rng: np.random.Generator, pa: np.ndarray) -> np.ndarray:
+def _sample_evader(cfg: ScenarioConfig, rng: np.random.Generator, pa: np.ndarray, keep_out=None) -> np.ndarray:
+    """[B, 2] enemy starts; `keep_out`: a Layout whose fixed NFZs the start keeps clear of (None: no check)."""
     B = pa.shape[0]
     lo = np.array([_EDGE_MARGIN_M, _EDGE_MARGIN_M])
     hi = np.array([cfg.width_m - _EDGE_MARGIN_M, cfg.height_m - _EDGE_MARGIN_M])
     cand = lo + rng.random((B, _CANDIDATES, 2)) * (hi - lo)
     dist = np.linalg.norm(cand - pa[:, None, :], axis=-1)
     ok = dist >= cfg.evader_spawn_min_dist_m
+    if keep_out is not None:
+        from sim.layout import usable_starts
+        ok &= usable_starts(cand, keep_out, cfg, margin_m=0.0)
     first = np.argmax(ok, axis=1)
     chosen = cand[np.arange(B), first]
     # No candidate far enough (rare): take the battlefield corner farthest from the PA, pulled in by the margin.
@@ -88,7 +105,9 @@ def _sample_evader(cfg: ScenarioConfig, rng: np.random.Generator, pa: np.ndarray
     return np.where(ok.any(axis=1)[:, None], chosen, far)
 
 
-def _sample_nfz(cfg, rng, pa, pos, present, K):
+def _sample_nfz(cfg, rng, pa, pos, present, K, fixed=()):
+    """NFZ slots; slot k < len(fixed) holds the fixed NFZ k (its candidates are drawn all the same, to keep the
+    stream of the drawn ones), the others are drawn clear of everything placed before them."""
     B = pa.shape[0]
     centers = np.zeros((B, K, 2))
     radii = np.zeros((B, K))
@@ -105,6 +124,9 @@ def _sample_nfz(cfg, rng, pa, pos, present, K):
         if k:
             d_nfz = np.linalg.norm(c[:, :, None, :] - centers[:, None, :k, :], axis=-1)  # [B, C, k]
             ok &= np.all((d_nfz >= r[..., None] + radii[:, None, :k]) | ~placed[:, None, :k], axis=-1)
+        if k < len(fixed):
+            centers[:, k], radii[:, k], placed[:, k] = fixed[k].center_m, fixed[k].radius_m, True
+            continue
         first = np.argmax(ok, axis=1)
         rows = np.arange(B)
         placed[:, k] = ok.any(axis=1)
