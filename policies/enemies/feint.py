@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from policies.enemies.memory import EpisodeMemory, unit_hash
-from policies.enemies.paths import entry_bearings_rad
+from policies.enemies.paths import entry_bearings_rad, entry_points_m
 from policies.enemies.planning import PLAN_DEFAULT, fly_plan
 from policies.enemies.reach import Pursuers
 from sim.config import ScenarioConfig
@@ -64,8 +64,8 @@ class FeintingAttacker:
         off = np.abs(wrap_pi(entry_bearings_rad()[None] - side[:, None]))              # [B, NE]
         entry_ok = np.where(switched[:, None], off >= STRIKE_OFF_RAD, off <= THREAT_HALF_RAD)
         actions, plan, choice = fly_plan(world, cfg, state[:, :3], fresh, entry_ok)
-        given = np.concatenate([state[:, :3], side[:, None], (state[:, 4] > 0)[:, None]], axis=1)
-        given[fresh, 3:] = np.stack([side, np.zeros(len(side))], axis=1)[fresh]
+        given = state.copy()                     # what this step started from (a new episode: its side)
+        given[:, 3] = side
         handed = np.concatenate([plan, side[:, None], switched[:, None]], axis=1)
         self.memory.store(keys, world.step, given, handed)
         return actions, {"side_rad": side, "switched": switched, "entry_rad": choice["entry_rad"]}
@@ -80,9 +80,7 @@ def draws(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def covered(world: World, cfg: ScenarioConfig, side_rad: np.ndarray) -> np.ndarray:
     """[B] True where a pursuer could be at the entry point on bearing `side_rad` [B] within COVER_S while the
     enemy is within THREAT_RANGE_M of the PA edge."""
-    r = world.pa_radius_m - 0.5
-    qx = world.pa_center_m[:, 0] + r * np.cos(side_rad)
-    qy = world.pa_center_m[:, 1] + r * np.sin(side_rad)
-    soon = Pursuers.of(world, cfg, np.float64).arrival_s(qx[:, None], qy[:, None])[:, 0] <= COVER_S
+    q = entry_points_m(world, side_rad[:, None])                                       # [B, 1, 2]
+    soon = Pursuers.of(world, cfg, np.float64).arrival_s(q[..., 0], q[..., 1])[:, 0] <= COVER_S
     near = np.linalg.norm(world.pos_m[:, -1] - world.pa_center_m, axis=1) - world.pa_radius_m <= THREAT_RANGE_M
     return soon & near

@@ -58,7 +58,7 @@ def unit_hash(key: np.ndarray) -> np.ndarray:
 
 
 class EpisodeMemory:
-    """`n_values` float64 numbers per episode, recalled by `recall` and stored by `store` (see the module)."""
+    """len(defaults) float64 numbers per episode, recalled by `recall` and stored by `store` (see the module)."""
 
     def __init__(self, defaults: np.ndarray, keep_calls: int = 8):
         self.defaults = np.asarray(defaults, dtype=np.float64).reshape(-1)
