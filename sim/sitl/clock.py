@@ -5,8 +5,8 @@
   step behind it steps at once and re-anchors (counted in `late_ticks`), so the world never skips a step.
 - `LockstepClock`: simulated time moves only when the world steps. The world steps as soon as every awaited
   vehicle (armed, flying, GUIDED) has sent a setpoint since the last step; if some are silent it steps after
-  `timeout_s` of wall time (counted in `timeouts`); with no vehicle awaited (before the episode starts, or
-  nobody in GUIDED) it paces itself like the real-time clock.
+  `timeout_s` of wall time (counted in `timeouts`); with no vehicle awaited (nobody flying in GUIDED, or every
+  pursuer ready and the episode about to start) it paces itself like the real-time clock.
 """
 
 from __future__ import annotations

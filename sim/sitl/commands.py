@@ -1,9 +1,9 @@
 """COMMAND_LONG / COMMAND_INT: every command gets a COMMAND_ACK (ACCEPTED, DENIED or UNSUPPORTED).
 
-Handled: COMPONENT_ARM_DISARM, DO_SET_MODE, NAV_TAKEOFF (accepted in GUIDED when armed; the world is 2D),
-NAV_LOITER_UNLIM (hold), NAV_RETURN_TO_LAUNCH, SET_MESSAGE_INTERVAL, GET_MESSAGE_INTERVAL, REQUEST_MESSAGE,
-REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION. Anything else is UNSUPPORTED. A refused command changes
-nothing.
+Handled: COMPONENT_ARM_DISARM, DO_SET_MODE, NAV_TAKEOFF (accepted in GUIDED when armed: it flies at once, at the
+flight altitude, since the world is 2D), NAV_LOITER_UNLIM (hold), NAV_RETURN_TO_LAUNCH, SET_MESSAGE_INTERVAL,
+GET_MESSAGE_INTERVAL, REQUEST_MESSAGE, REQUEST_AUTOPILOT_CAPABILITIES, GET_HOME_POSITION. Anything else is
+UNSUPPORTED. A refused command changes nothing.
 """
 
 from __future__ import annotations
@@ -70,7 +70,11 @@ def _do_set_mode(v, p, link, now_us: int) -> int:
 
 
 def _takeoff(v, p, link, now_us: int) -> int:
-    return M.MAV_RESULT_ACCEPTED if v.armed and v.mode is FlightMode.GUIDED else M.MAV_RESULT_DENIED
+    # Armed in GUIDED: airborne at once, at the flight altitude (the world is 2D), whatever the other vehicles do.
+    if not (v.armed and v.mode is FlightMode.GUIDED):
+        return M.MAV_RESULT_DENIED
+    v.lift_off()
+    return M.MAV_RESULT_ACCEPTED
 
 
 def _loiter(v, p, link, now_us: int) -> int:

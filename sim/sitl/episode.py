@@ -2,9 +2,11 @@
 
 The world advances only through `sim.step.step`, with the pursuers' actions from their vehicles and the enemy's
 from its policy (the last row of `policy(world, cfg)`), so a UAV flown over MAVLink moves exactly as in training.
-Before the episode starts (the enemy waits for every pursuer to be armed in GUIDED, or for the enemy delay) the
-world does not step. A pursuer that is not flying (never armed) stays parked: after each step its position,
-speed and heading are put back (it still counts in the world's geometry, as a parked UAV would).
+Before the episode starts (the enemy and the episode clock wait for every pursuer to be armed in GUIDED, or for
+the enemy delay) the game does not step, but a pursuer that has taken off already flies on its own
+(`fly_before_start`: eq. 2's kinematics and limits, no events, no step count), as each vehicle of a real swarm
+would. A pursuer that is not flying (never armed) stays parked: after each step its position, speed and heading
+are put back (it still counts in the world's geometry, as a parked UAV would).
 """
 
 from __future__ import annotations
@@ -15,8 +17,9 @@ import numpy as np
 
 from sim import frames
 from sim.config import ScenarioConfig
+from sim.kinematics import integrate
 from sim.step import StepResult, step
-from sim.world import Outcome, World
+from sim.world import Outcome, World, speed_limits
 
 Policy = Callable[[World, ScenarioConfig], np.ndarray]
 
@@ -45,6 +48,30 @@ class Episode:
         alive = self.world.alive.copy()
         alive[0, slot] = False
         self.world = self.world.replace(alive=alive)
+
+    def fly_before_start(self, pursuer_actions: dict[int, tuple[float, float]]) -> None:
+        """Move the pursuers in `pursuer_actions` (slot -> (a_v m/s^2, heading rate rad/s ENU)) one dt with eq. 2,
+        clipped as `sim.step` clips; the enemy, the others, the step count and the outcome stay as they are (the
+        game's events begin with the episode)."""
+        world = self.world
+        slots = sorted(pursuer_actions)
+        if not slots:
+            return
+        cfg = self.cfg
+        accel = np.clip([pursuer_actions[s][0] for s in slots], -cfg.accel_max_m_s2, cfg.accel_max_m_s2)
+        rate = np.clip([pursuer_actions[s][1] for s in slots], -cfg.heading_rate_max_rad_s, cfg.heading_rate_max_rad_s)
+        v_min, v_max = speed_limits(cfg, world.n_agents)
+        moved_pos, moved_speed, moved_heading = integrate(
+            world.pos_m[0, slots], world.speed_m_s[0, slots], world.heading_rad[0, slots], accel, rate, cfg.dt_s,
+            v_min[slots], v_max[slots])
+        pos, speed, heading = world.pos_m.copy(), world.speed_m_s.copy(), world.heading_rad.copy()
+        pos[0, slots], speed[0, slots], heading[0, slots] = moved_pos, moved_speed, moved_heading
+        self.previous, self.world = world, world.replace(pos_m=pos, speed_m_s=speed, heading_rad=heading)
+
+    def start(self, sim_us: int) -> None:
+        """The enemy and the episode clock start; the trajectory begins at the world as it is now."""
+        self.started, self.sim_start_us = True, sim_us
+        self.trajectory = [self.world.pos_m[0].copy()]
 
     def step(self, pursuer_actions: dict[int, tuple[float, float]], flying: set[int]) -> StepResult:
         """One world step. pursuer_actions: slot -> (a_v m/s^2, heading rate rad/s ENU); slots not flying are

@@ -30,6 +30,7 @@ from sim.sitl.fence import fence_items, rally_items
 from sim.sitl.geo import Origin
 from sim.sitl.link import TcpLink, UdpLink
 from sim.sitl.modes import Flavor
+from sim.sitl.params import episode_values
 from sim.sitl.signing import VehicleSigning, check_key
 from sim.sitl.vehicle import Kinematics, Vehicle, VehicleSetup
 from sim.sitl.wire import mavlink
@@ -210,9 +211,9 @@ class Sitl:
             v.reset(self._kin(world, v.index))
             v.enemy = enemy
             v.missions.load(fence, rally)
-            v.params.update("FENCE_TOTAL", len(fence))
-            v.params.update("RALLY_TOTAL", len(rally))
-            v.params.update("SIM_PA_RADIUS", float(world.pa_radius_m[0]))
+            for name, value in episode_values(self.options.flavor, self.cfg, v.home_enu_m, len(fence), len(rally),
+                                              float(world.pa_radius_m[0])).items():
+                v.params.update(name, value)
         with self._lock:
             self.episode = episode
         self._episode_reset_us = self.clock.tick_us
@@ -223,27 +224,44 @@ class Sitl:
         return Kinematics((float(x), float(y)), float(world.speed_m_s[0, slot]), float(world.heading_rad[0, slot]),
                           rate)
 
+    def _all_ready(self) -> bool:
+        return all(v.ready_for_start for v in self.vehicles)
+
     def _maybe_start(self, now_us: int) -> None:
         ep = self.episode
-        all_ready = all(v.ready_for_start for v in self.vehicles)
         delay = self.options.enemy_delay_s
         waited = delay is not None and now_us - self._episode_reset_us >= delay * 1e6
-        if all_ready or waited:
-            ep.started, ep.sim_start_us = True, now_us
+        if self._all_ready() or waited:
+            ep.start(now_us)
             for v in self.vehicles:
                 v.setpoint_fresh = False
                 if v.armed and not v.lost:
                     v.in_air = True
                 v.statustext(M.MAV_SEVERITY_NOTICE, f"episode {ep.index} started: enemy inbound")
 
-    def _step_world(self, now_us: int) -> None:
-        ep = self.episode
+    def _remove_crashed(self, ep: Episode) -> None:
         for v in self.vehicles:
             if v.crash_requested:
                 v.crash_requested = False
                 ep.remove(v.index)
                 v.mark_lost("disarmed in flight")
-            elif v.armed and not v.in_air and not v.lost:
+
+    def _fly_before_start(self, now_us: int) -> None:
+        """Before the episode starts, each vehicle that took off flies on its own; the rest sit on the ground."""
+        ep = self.episode
+        self._remove_crashed(ep)
+        flying = [v for v in self.vehicles if v.in_air]
+        if not flying:
+            return
+        ep.fly_before_start({v.index: v.action(now_us) for v in flying})
+        for v in flying:
+            v.kin = self._kin(ep.world, v.index, ep.heading_rate(v.index))
+
+    def _step_world(self, now_us: int) -> None:
+        ep = self.episode
+        self._remove_crashed(ep)
+        for v in self.vehicles:
+            if v.armed and not v.in_air and not v.lost:
                 v.in_air = True
         flying = {v.index for v in self.vehicles if v.in_air}
         actions = {v.index: v.action(now_us) for v in self.vehicles if v.in_air}
@@ -277,8 +295,8 @@ class Sitl:
     def _lockstep_ready(self) -> bool | None:
         """None when no vehicle is awaited, else whether every awaited vehicle has a fresh setpoint."""
         ep = self.episode
-        if not ep.started:
-            return None
+        if not ep.started and self._all_ready():
+            return None        # the episode starts at this tick: it paces itself, as it always has
         awaited = [v for v in self.vehicles if v.awaited]
         if not awaited:
             return None
@@ -289,6 +307,10 @@ class Sitl:
         now_us = self.clock.tick_us
         if ep.started:
             self._step_world(now_us)
+        elif not self._all_ready():
+            # Vehicles already flying move on their own; when every pursuer is ready the episode starts at this
+            # tick instead, and its first step is the game's (as before a vehicle could fly alone).
+            self._fly_before_start(now_us)
         self.clock.advance(wall, ready is not False)
         if not self._stop.is_set():
             ep = self.episode

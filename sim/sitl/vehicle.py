@@ -16,7 +16,7 @@ from sim.sitl.fence import MissionStore
 from sim.sitl.geo import Origin
 from sim.sitl.link import Link
 from sim.sitl.modes import Flavor, FlightMode, mode_from_custom
-from sim.sitl.params import ParamTable, default_params
+from sim.sitl.params import PARAM_NAMES, ParamTable, default_params
 from sim.sitl.streams import group_messages
 from sim.sitl.wire import AUTOPILOT_COMPONENT_ID, mavlink, text_field
 
@@ -56,7 +56,8 @@ class Vehicle:
         self.cfg, self.flavor, self.origin = setup.cfg, setup.flavor, setup.origin
         self.alt_m, self.unix_start_us, self.enemy_icao = setup.alt_m, setup.unix_start_us, setup.enemy_icao
         self.links: list[Link] = []
-        self.params = ParamTable(default_params(setup.cfg, sysid))
+        self.param_names = PARAM_NAMES[setup.flavor]
+        self.params = ParamTable(default_params(setup.cfg, sysid, flavor=setup.flavor))
         self.missions = MissionStore()
         self.counters: collections.Counter[str] = collections.Counter()
         self.last_refusal = ""                 # why the last bad setpoint was refused
@@ -94,6 +95,13 @@ class Vehicle:
         """Lockstep waits for this vehicle's setpoint: armed, flying, in GUIDED, not timed out."""
         return self.armed and self.in_air and self.mode is FlightMode.GUIDED and not self.lost and not self.timed_out
 
+    def lift_off(self) -> bool:
+        """Take off now if armed in GUIDED (NAV_TAKEOFF, or a setpoint as PX4 OFFBOARD does), whether or not the
+        episode has started: each vehicle flies on its own. Returns whether it is flying."""
+        if not self.in_air and self.armed and self.mode is FlightMode.GUIDED and not self.lost:
+            self.in_air = True
+        return self.in_air
+
     @property
     def ready_for_start(self) -> bool:
         return self.armed and self.mode is FlightMode.GUIDED and not self.lost
@@ -103,7 +111,7 @@ class Vehicle:
         """(a_v m/s^2, heading rate rad/s ENU) for the next world step, by mode."""
         cfg, k, dt = self.cfg, self.kin, self.cfg.dt_s
         if self.mode is FlightMode.GUIDED:
-            timeout_us = int(self.params.get("GUID_TIMEOUT") * 1e6)
+            timeout_us = int(self.params.get(self.param_names.setpoint_timeout_s) * 1e6)
             if self.setpoint is not None and not self.timed_out and now_us - self.setpoint_us > timeout_us:
                 self.timed_out = True
                 self.statustext(M.MAV_SEVERITY_WARNING, "failsafe: GUIDED setpoint timeout, holding")
@@ -170,6 +178,7 @@ class Vehicle:
         if self.setpoint_us < 0 or now_us - self.setpoint_us > PX4_OFFBOARD_MAX_GAP_US:
             self.sp_stream_start_us = now_us
         self.setpoint, self.setpoint_us, self.setpoint_fresh = sp, now_us, True
+        self.lift_off()
         self.setpoint_wire = (int(msg.coordinate_frame), int(msg.type_mask))
         self.counters[f"setpoint_mask_0x{int(msg.type_mask):04X}"] += 1
         if self.timed_out:
