@@ -1,5 +1,6 @@
 """Parity: a policy flown through MAVLink (lockstep SITL, real sockets, pymavlink framing) follows the in-process
-env's trajectory within 1e-3 m at every step of a whole episode, with the same outcome."""
+env's trajectory within 1e-3 m at every step of a whole episode, with the same outcome; as ArduPilot copters and
+as PX4 vehicles (setpoints streamed first, then OFFBOARD)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 from bridge.session import Bridge, BridgeOptions
 from bridge.setpoints import SetpointMode
 from sim.policy import combine
+from sim.sitl.modes import Flavor
 from sim.step import step
 from sim.world import Outcome
 from tests.bridge.policies import to_slots, weaving_enemy
@@ -26,8 +28,17 @@ def reference(world, cfg, policy):
 
 @pytest.mark.parametrize("n, mode", [(3, "velocity"), (6, "acceleration"), (3, "acceleration"), (6, "velocity")])
 def test_mavlink_flight_equals_the_env(serve, cfg, n, mode):
+    fly_and_compare(serve, cfg, n, mode, Flavor.ARDUPILOT)
+
+
+@pytest.mark.parametrize("n, mode", [(3, "velocity"), (4, "acceleration")])
+def test_px4_flight_equals_the_env(serve, cfg, n, mode):
+    fly_and_compare(serve, cfg, n, mode, Flavor.PX4)
+
+
+def fly_and_compare(serve, cfg, n: int, mode: str, flavor: Flavor) -> None:
     seed = 11 + n
-    sitl = serve(weaving_enemy, n_pursuers=n, seed=seed, lockstep=True, speedup=50, episodes=1)
+    sitl = serve(weaving_enemy, n_pursuers=n, seed=seed, lockstep=True, speedup=50, episodes=1, flavor=flavor)
     ref_pos, ref_alive, ref_outcome = reference(sitl.world_factory(0), cfg, to_slots)
     bridge = Bridge(cfg, to_slots, BridgeOptions([e["tcp"] for e in sitl.endpoints], mode=SetpointMode(mode),
                                                  arm=True, sync=True, record=True), say=lambda s: None)
