@@ -5,7 +5,10 @@ period late is skipped, counted and reported) or, with `sync`, driven by telemet
 vehicle in the swarm has reported the same new instant (a lockstep SITL waits for the setpoints before its next
 step). Health each pass: heartbeat loss (> heartbeat_timeout_s), a closed link, FLIGHT_TERMINATION, disarm or
 landing in flight mark a vehicle lost; the others re-plan with the remaining count (the snapshot reassigns
-slots). A stale enemy track is reported and the swarm holds until it comes back.
+slots). A vehicle lost to heartbeat loss alone whose HEARTBEATs come back (armed, flying, not terminated) rejoins:
+the team re-plans with it, the bridge asks it for GUIDED / OFFBOARD again until it is back in that mode (PX4 needs
+the setpoints the ticks now stream), and the log says so. A stale enemy track is reported and the swarm holds
+until it comes back.
 """
 
 from __future__ import annotations
@@ -25,9 +28,13 @@ from bridge.mission import Field
 from bridge.setpoints import SetpointMode
 from bridge.snapshot import Snapshot
 from bridge.swarm_link import SwarmLink
+from bridge.vehicle import SILENCE_REASON
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M
 from sim import frames
 from sim.config import ScenarioConfig
+
+
+REJOIN_MODE_RETRY_S = 0.5   # wall s between GUIDED / OFFBOARD requests to a rejoined vehicle
 
 
 @dataclass(frozen=True)
@@ -61,7 +68,8 @@ class ControlReport:
     holds: int = 0
     latency_s: list[float] = field(default_factory=list)   # last telemetry received -> last setpoint sent
     compute_s: list[float] = field(default_factory=list)   # tick start -> last setpoint sent
-    lost: dict[str, str] = field(default_factory=dict)
+    lost: dict[str, str] = field(default_factory=dict)       # every loss seen, rejoined vehicles included
+    rejoined: list[str] = field(default_factory=list)         # one entry per rejoin
     records: list[TickRecord] = field(default_factory=list)
 
 
@@ -147,13 +155,20 @@ class ControlLoop:
     # -- health -------------------------------------------------------------------------------------------------
     def _health(self, now: float) -> None:
         for v in self.link.vehicles:
-            if not v.active:
-                continue
             link = self.link.links[v.slot]
+            if v.lost is not None:
+                if not link.closed and v.back_from_silence(now, self.opt.heartbeat_timeout_s):
+                    self._rejoin(v, now)
+                continue
+            if v.sysid is None:
+                continue
+            if v.lost_to_silence:
+                self._ask_guided_again(v, now)
             reason = f"link closed ({link.close_reason})" if link.closed else v.down_reason(now, self.opt.heartbeat_timeout_s)
             if reason is None:
                 continue
             v.lost = reason
+            v.lost_to_silence = not link.closed and reason.startswith(SILENCE_REASON)
             self.report.lost[v.name] = reason
             left = sum(x.active for x in self.link.vehicles)
             self.say(f"{v.name} lost: {reason}; {left} vehicle(s) re-plan")
@@ -163,6 +178,28 @@ class ControlLoop:
                 p1, p2, p3 = v.autopilot.hold_params()
                 link.send(M.MAVLink_command_long_message(v.sysid, AUTOPILOT_COMPID, M.MAV_CMD_DO_SET_MODE, 0,
                                                          p1, p2, p3, 0, 0, 0, 0))
+
+    def _rejoin(self, v, now: float) -> None:
+        v.lost = None
+        self.report.rejoined.append(v.name)
+        n = sum(x.active for x in self.link.vehicles)
+        self.say(f"{v.name} rejoined: HEARTBEAT back, mode {v.mode_name()}; {n} vehicle(s) re-plan")
+        if self.log is not None:
+            self.log.log_link_event(v.sysid, "recovered", "rejoined the team: HEARTBEAT back",
+                                    time_s=max(v.link_time_ms, 0) / 1000)
+        self._ask_guided_again(v, now)
+
+    def _ask_guided_again(self, v, now: float) -> None:
+        """Until a rejoined vehicle is back in GUIDED / OFFBOARD (the bridge told it to hold when it went quiet),
+        ask again every half second; PX4 accepts OFFBOARD once the ticks' setpoints have streamed for 1 s."""
+        if v.autopilot is None or v.autopilot.in_guided(v.custom_mode):
+            v.lost_to_silence = False
+            return
+        if now - v.rejoin_mode_wall_s >= REJOIN_MODE_RETRY_S:
+            v.rejoin_mode_wall_s = now
+            p1, p2, p3 = v.autopilot.guided_params()
+            self.link.links[v.slot].send(M.MAVLink_command_long_message(
+                v.sysid, AUTOPILOT_COMPID, M.MAV_CMD_DO_SET_MODE, 0, p1, p2, p3, 0, 0, 0, 0))
 
     def _enemy_stale(self, now: float) -> None:
         if not self.holding:

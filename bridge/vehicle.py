@@ -41,6 +41,9 @@ def _finite(msg, fields: tuple[str, ...]) -> bool:
     return all(math.isfinite(getattr(msg, name)) for name in fields)
 
 
+SILENCE_REASON = "no HEARTBEAT"   # the one loss a vehicle comes back from (its link went quiet, then spoke again)
+
+
 class VehicleState:
     def __init__(self, slot: int, url: str):
         self.slot, self.url = slot, url
@@ -60,6 +63,8 @@ class VehicleState:
         self.ignored = 0                  # messages of other systems or components on this link
         self.refused = 0                  # state messages with NaN or infinite fields, not taken
         self.lost: str | None = None      # why the bridge no longer flies it
+        self.lost_to_silence = False      # lost only because its HEARTBEATs stopped: it may come back
+        self.rejoin_mode_wall_s = -math.inf   # last time the bridge asked a rejoined vehicle for GUIDED / OFFBOARD
         self.controlled = False           # the bridge switched it to GUIDED / OFFBOARD
         self.was_in_air = False
         self.was_armed = False            # a HEARTBEAT has shown it armed
@@ -147,10 +152,15 @@ class VehicleState:
             events.append(("mode_change", f"{old_mode} -> {self.mode_name()}"))
         return events
 
+    def back_from_silence(self, wall_s: float, heartbeat_timeout_s: float) -> bool:
+        """Lost only to silence, and now heard again with nothing else wrong: armed, flying, not terminated."""
+        return (self.lost is not None and self.lost_to_silence and self.armed
+                and self.down_reason(wall_s, heartbeat_timeout_s) is None)
+
     def down_reason(self, wall_s: float, heartbeat_timeout_s: float) -> str | None:
         """Why this vehicle is out of the swarm now, or None while it flies."""
         if self.heartbeat is not None and wall_s - self.heartbeat_wall_s > heartbeat_timeout_s:
-            return f"no HEARTBEAT for {wall_s - self.heartbeat_wall_s:.1f} s"
+            return f"{SILENCE_REASON} for {wall_s - self.heartbeat_wall_s:.1f} s"
         if self.heartbeat is not None and self.heartbeat.system_status in DOWN_STATES:
             return f"reports {DOWN_STATES[self.heartbeat.system_status]}"
         if self.controlled and self.was_armed and not self.armed:

@@ -98,6 +98,40 @@ def test_vehicle_that_vanishes_mid_flight(serve):
     assert held(sitl, 0) and held(sitl, 2)          # end of the run: the rest hold
 
 
+def test_vehicle_whose_link_comes_back_rejoins(serve, tmp_path):
+    from logs import schemas as S
+    from logs.reader import open_run
+    from logs.runlog import RunLog
+
+    cfg = ScenarioConfig(n_nfz=0, time_limit_s=1e5)          # nothing ends the episode: everyone circles
+    sitl = serve(circling, scenario=cfg, n_pursuers=3, lockstep=True, speedup=50, lockstep_timeout_s=0.2)
+    proxy = Proxy(sitl.endpoints[1]["tcp"])
+    urls = [sitl.endpoints[0]["tcp"], proxy.url, sitl.endpoints[2]["tcp"]]
+    lines: list[str] = []
+    threading.Timer(2.0, lambda: setattr(proxy, "silent", True)).start()
+    at_return = {}
+
+    def come_back():
+        at_return["setpoints"] = sitl.vehicles[1].counters["setpoint"]
+        proxy.silent = False
+
+    threading.Timer(5.0, come_back).start()
+    with RunLog.open(tmp_path / "run.mcap", {"command": "test"}, cfg=cfg, process=False) as log:
+        bridge = Bridge(cfg, circling, BridgeOptions(urls, arm=True, connect_timeout_s=1.5, sync=True, duration_s=9.0,
+                                                     record=True), log=log, say=lines.append)
+        report = bridge.fly().control
+    proxy.close()
+    assert list(report.lost) == ["vehicle 2"] and "no HEARTBEAT" in report.lost["vehicle 2"]
+    assert report.rejoined == ["vehicle 2"]
+    assert any("vehicle 2 rejoined" in line and "3 vehicle(s) re-plan" in line for line in lines)
+    alive = [r.alive.tolist() for r in report.records]
+    assert [False] in [a[1:2] for a in alive] and alive[-1] == [True, True, True]   # out, then back in
+    run = open_run(tmp_path / "run.mcap")
+    events = [(m.decoded["sysid"], m.decoded["kind"]) for m in run.messages({S.T_LINK_EVENTS})]
+    assert events.index((2, "lost")) < events.index((2, "recovered"))
+    assert sitl.vehicles[1].counters["setpoint"] > at_return["setpoints"] + 10   # flown by the bridge again
+
+
 def test_bad_policy_output_holds_everyone(serve, cfg):
     sitl = serve(n_pursuers=2, lockstep=True, speedup=50)
     with pytest.raises(PolicyError, match="shape"):
