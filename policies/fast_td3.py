@@ -46,7 +46,7 @@ from policies import checkpoint as ckpt
 from policies import scripted
 from policies.curriculum import Curriculum, Stage, direct_evader, ratio_ladder
 from policies.distributional import DistributionalTwinCritic, clipped_double_target, cross_entropy
-from policies.networks import Actor
+from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
 from policies.td3 import soft_update_
@@ -117,6 +117,7 @@ class FastTD3:
         critic_obs = OBS_DIM * (n_pursuer_slots if cfg.central_critic else 1)
         self.critic = DistributionalTwinCritic(critic_obs, ACTION_DIM, tuple(cfg.critic_hidden), cfg.v_min,
                                                cfg.v_max, cfg.n_atoms)
+        init_module_(self.critic, generator)     # from the run's seed, not torch's global generator
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.actor_opt = torch.optim.AdamW(self.actor.parameters(), lr=cfg.lr_actor, weight_decay=cfg.weight_decay)

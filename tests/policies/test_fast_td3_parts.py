@@ -216,6 +216,22 @@ def test_critic_fits_a_fixed_batch():
     assert losses[-1] < 0.5 * losses[0]
 
 
+def test_same_seed_same_learner():
+    from policies.fast_td3 import Run
+
+    def actor_after(seed):
+        run = Run(_tiny(seed=seed), ScenarioConfig(time_limit_s=15.0))
+        for _ in range(60):
+            run.collect()
+            run.learn()
+        assert run.learner.n_updates > 0
+        return torch.nn.utils.parameters_to_vector(run.learner.actor.parameters()).detach()
+
+    a = actor_after(0)
+    assert torch.equal(a, actor_after(0))          # every generator (the critic's init too) comes from the seed
+    assert not torch.equal(a, actor_after(1))
+
+
 def test_a_few_seconds_of_training_give_a_checkpoint_eval_loads(tmp_path):
     from policies import checkpoint as ckpt
     from sim.observe import observe
