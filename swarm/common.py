@@ -86,6 +86,17 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
     return cfg
 
 
+def sitl_origin(cfg: ScenarioConfig, default=None):
+    """The SITL's geodetic origin (sim.sitl.geo.Origin): the layout's home when the scenario has one (so the
+    vehicles report the lat/lon its geodetic positions were written in), else `default` (None: Origin())."""
+    from sim.sitl.geo import Origin
+
+    home = cfg.layout.home_deg if cfg.layout is not None else None
+    if home is None:
+        return default or Origin()
+    return Origin(lat_deg=home[0], lon_deg=home[1])
+
+
 def run_dir(command: str, out: str | None = None) -> Path:
     """`out` if given, else runs/<command>-<UTC time>; created."""
     if out:

@@ -78,6 +78,8 @@ CASES = {
         (["sitl", "--speed-ratio", "1e400"], "--speed-ratio", PARSE),
         (["faults", "soak", "--vehicles", "1000"], "--vehicles", PARSE),
         (["sitl", "--speed-ratio", "0.1"], "--speed-ratio 0.1", CHECK),    # in range, but under the enemy's min speed
+        (["scenario", "import", "x.rrd", "--out", "s.toml", "--pa-lat", "91", "--pa-lon", "0"], "--pa-lat", PARSE),
+        (["scenario", "import", "x.rrd", "--out", "s.toml", "--pa-lat", "-35"], "--pa-lat", CHECK),  # no --pa-lon
     ],
     "wrong type": [
         (["eval", "--episodes", "ten"], "--episodes", PARSE),
@@ -109,6 +111,10 @@ CASES = {
         (["sitl", "--signing-key", "missing.key"], "missing.key", CHECK),
         (["demo", "--out", "a-file/run"], "--out", PARSE),               # a file where the folder would go
         (["faults", "loss", "--json", "a-file/report.json"], "--json", PARSE),
+        (["scenario", "show", "missing.toml"], "FILE.toml", PARSE),
+        (["scenario", "import", "missing.plan", "--out", "s.toml"], "FILE.plan", PARSE),
+        (["scenario", "import", "x.rrd", "--out", "s.toml", "--pa-home"], "x.rrd", CHECK),   # not a plan (JSON)
+        (["scenario", "export", "missing.toml", "--plan", "s.plan"], "FILE.toml", PARSE),
     ],
     "unknown argument": [
         (["eval", "--bogus"], "--bogus", PARSE),
@@ -120,7 +126,7 @@ CASES = {
 
 def _prog(argv: list[str]) -> str:
     """`swarm CMD [SUB]`: the parser that must report the error (its usage, its name on the error line)."""
-    nested = {"key", "fuzz", "faults"}
+    nested = {"key", "fuzz", "faults", "scenario"}
     return "swarm " + " ".join(argv[:2] if argv[0] in nested else argv[:1])
 
 

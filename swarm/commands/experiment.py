@@ -45,6 +45,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="evaluation episodes per run and ratio (default 200; --reduced 60)")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
                    help="TOML training config shared by every run")
+    p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
+                   help="scenario TOML (its keys and [layout]) for every run and evaluation; replaces the "
+                        "--config's [scenario] table")
     p.add_argument("--out", type=options.output_dir_path, metavar="DIR",
                    help="where plots and the table go (default docs/)")
     p.add_argument("--runs", type=options.output_dir_path, metavar="DIR",
@@ -70,6 +73,9 @@ def build_config(args: argparse.Namespace):
         exp = dataclasses.replace(exp, train=_diff(train, default))
         if args.evader is None:          # the config says what its runs train against
             exp = dataclasses.replace(exp, evader=train["evader"])
+    if getattr(args, "scenario", None):
+        from swarm.common import load_scenario
+        exp = dataclasses.replace(exp, train={**exp.train, "scenario": load_scenario(args.scenario).to_dict()})
     return exp
 
 

@@ -74,11 +74,12 @@ def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, p
                world_factory=None, signing_key: bytes | None = None) -> SitlRun:
     from sim.sitl.modes import Flavor
     from sim.sitl.server import Sitl, SitlError, SitlOptions
+    from swarm.common import sitl_origin
     from swarm.errors import UserError
 
     options = SitlOptions(n_pursuers=n_pursuers or 3, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
                           if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT,
-                          signing_key=signing_key)
+                          signing_key=signing_key, origin=sitl_origin(cfg))
     run = SitlRun(None, None)
 
     def ended(episode) -> None:

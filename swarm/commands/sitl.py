@@ -51,8 +51,9 @@ def register(subparsers) -> None:
     p.add_argument("--insecure-bind", action="store_true",
                    help="allow --bind on a non-loopback address without a signing key (anyone who reaches it can "
                         "command the vehicles)")
-    p.add_argument("--home", default="-35.363261,149.165230,584", metavar="LAT,LON[,ALT]", type=geodetic_home,
-                   help="geodetic origin of the world's south-west corner (deg, deg, m AMSL)")
+    p.add_argument("--home", metavar="LAT,LON[,ALT]", type=geodetic_home,
+                   help="geodetic origin of the world's south-west corner (deg, deg, m AMSL) (default: the "
+                        "scenario's layout.home, else -35.363261,149.165230,584)")
     from swarm.common import add_log_args
     from swarm.signing import add_signing_args
     add_signing_args(p)
@@ -90,13 +91,14 @@ def geodetic_home(text: str) -> tuple[float, ...]:
     return parts
 
 
-def options_from_args(args: argparse.Namespace):
+def options_from_args(args: argparse.Namespace, cfg=None):
     import sys
 
     from sim.sitl.geo import Origin
     from sim.sitl.modes import Flavor
     from sim.sitl.server import SitlOptions, is_loopback
     from swarm.cli import UserError
+    from swarm.common import sitl_origin
     from swarm.signing import key_from_args
 
     last_port = args.base_port + 10 * (args.n_pursuers - 1)
@@ -116,7 +118,9 @@ def options_from_args(args: argparse.Namespace):
         n_pursuers=args.n_pursuers, seed=args.seed, host=args.bind, tcp_base_port=args.base_port, udp=args.udp,
         lockstep=args.lockstep, speedup=args.speedup, lockstep_timeout_s=args.lockstep_timeout,
         enemy_delay_s=args.enemy_delay, episodes=args.episodes, stream_all_hz=args.stream_all,
-        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT, origin=Origin(*args.home), signing_key=key,
+        flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT,
+        origin=Origin(*args.home) if args.home else sitl_origin(cfg) if cfg is not None else Origin(),
+        signing_key=key,
         insecure_bind=insecure)
 
 
@@ -126,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     from swarm.common import load_policy_arg, open_run_log
 
     cfg = _scenario(args)
-    sitl_options = options_from_args(args)
+    sitl_options = options_from_args(args, cfg)
     evader = load_policy_arg(args.evader, cfg, "evader")
     log = None
 

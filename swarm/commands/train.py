@@ -41,6 +41,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
                    help="TOML training config ([train], [td3], [evo], [scenario] tables)")
+    p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
+                   help="scenario TOML (its keys and [layout]); replaces the config's [scenario] table")
     p.add_argument("--evader", metavar="SPEC",
                    help="td3 (co-trained) | scripted | PATH of an enemy actor checkpoint (PATH+safety: flown through "
                         "the enemy's safety layer, policies.safety) (default td3)")
@@ -68,6 +70,9 @@ def build_config(args: argparse.Namespace):
     flags = {"algo": args.algo, "episodes": args.episodes, "seed": args.seed, "evader": args.evader,
              "grad_steps_per_generation": args.grad_steps, "torch_threads": args.threads}
     cfg = dataclasses.replace(cfg, **{k: v for k, v in flags.items() if v is not None})
+    if getattr(args, "scenario", None):
+        from swarm.common import load_scenario
+        cfg = dataclasses.replace(cfg, scenario=load_scenario(args.scenario).to_dict())
     if args.population is not None:
         cfg = dataclasses.replace(cfg, evo=dataclasses.replace(cfg.evo, population_size=args.population))
     TrainConfig.from_dict(cfg.to_dict())  # validate the merged config
