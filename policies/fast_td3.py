@@ -73,6 +73,8 @@ class FastTD3Config:
     lr_critic: float = _h(3e-4, "critic learning rate (AdamW)")
     weight_decay: float = _h(0.0, "AdamW weight decay of both networks")
     batch_size: int = _h(1024, "transitions per gradient step (on one core: more updates beat larger ones here)")
+    actor_batch_size: int = _h(1024, "rows of each batch the actor step uses (its step cost as much as the "
+                                     "critic's on the full batch)")
     updates_per_step: int = _h(2, "critic updates per env step of all worlds")
     policy_delay: int = _h(2, "critic updates per actor update")
     tau: float = _h(0.1, "soft target update rate")
@@ -169,7 +171,8 @@ class FastTD3:
         metrics = {"losses/critic": float(loss_q.detach())}
         if self.n_updates % cfg.policy_delay == 0:
             self.critic.requires_grad_(False)
-            q1, q2 = self.critic.values(obs, self.actor(obs[:, :OBS_DIM]))
+            rows = obs[:cfg.actor_batch_size]                 # (the batch's rows are drawn at random)
+            q1, q2 = self.critic.values(rows, self.actor(rows[:, :OBS_DIM]))
             loss_pi = -torch.minimum(q1, q2).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             loss_pi.backward()
