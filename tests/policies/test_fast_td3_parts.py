@@ -172,6 +172,22 @@ def test_curriculum_moves_on_after_patience_passes_in_a_row():
     assert ratio_ladder(1.0, 2.1, 0.5)[-1] == Stage(2.1)   # the stop ratio is always a stage
 
 
+def test_direct_enemy_turns_toward_the_pa_at_full_speed():
+    from policies.curriculum import direct_evader
+    from sim.scenario import sample_worlds
+
+    cfg = ScenarioConfig(speed_ratio=1.2)
+    world = sample_worlds(cfg, np.random.default_rng(0), 2)
+    pos = world.pos_m.copy()
+    pos[:, -1] = world.pa_center_m - [[0.0, 100.0], [0.0, -100.0]]     # 100 m south, then north of the PA
+    heading = world.heading_rad.copy()
+    heading[:, -1] = 0.0                                                # both fly east
+    world = world.replace(pos_m=pos, heading_rad=heading)
+    act = direct_evader(world, cfg)[:, -1]
+    assert act[0, 1] > 0 > act[1, 1]                # PA north: turn left (counter-clockwise); PA south: right
+    assert (act[:, 0] >= 0).all()                   # speeding up toward 1.2 x the pursuers' top speed
+
+
 # -- replay and learner --------------------------------------------------------------------------------------------
 
 def test_nstep_replay_stores_cut_targets_with_their_bootstrap_state():
