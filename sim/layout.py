@@ -8,10 +8,14 @@ of the ENU origin (the same point as `swarm sitl --home`).
     [layout]
     home = [-35.363261, 149.165230]                    # needed only by latlon_deg positions
     pa = {xy_m = [250, 250], radius_m = 30}            # radius_m left out: the scenario's pa_radius_m
-    nfz = [{xy_m = [200, 320], radius_m = 25}]         # fills the first NFZ slots; n_nfz - len(nfz) more are drawn
+    nfz = [{xy_m = [200, 320], radius_m = 25}]         # the first NFZ slots (n_nfz: see below)
     pursuers = [{xy_m = [250, 200], heading_deg = 90}] # pursuer i starts here; heading left out: drawn
     enemy = {xy_m = [480, 480]}                        # a point, or a sector around the PA centre:
     # enemy = {bearing_deg = [30, 60], distance_m = [300, 350]}
+
+The listed NFZs fill the first of the n_nfz slots and n_nfz - len(nfz) more are drawn; a file that lists NFZs and
+sets no n_nfz has exactly those. The layout's PA radius, when given, replaces pa_radius_m. Pursuer i (of the team
+drawn for the episode) starts at pursuers[i]; pursuers past the list are drawn around the PA as usual.
 
 Everything the layout leaves out is drawn from the episode's generator exactly as without a layout
 (`sim.layout_sample`). `check` refuses, before anything runs, a layout that cannot be flown: an NFZ over the PA, a
