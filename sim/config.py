@@ -192,6 +192,8 @@ class ScenarioConfig:
                               f"(and the [layout] table)")
         data = dict(data)
         try:
+            if "layout" in data and data["layout"] is None:   # dataclasses.asdict of a config without one
+                del data["layout"]
             if "layout" in data:
                 layout = Layout.from_dict(data.pop("layout"))
                 if layout.nfz and "n_nfz" not in data:   # the listed NFZs are the site's, unless n_nfz asks for more
