@@ -19,6 +19,12 @@ beside the error of the best constant guess, mean |G - mean G|), so "the critic 
 
     python -m policies.fast_td3 --minutes 12 --seed 0 --out runs/fast-td3-0
     swarm eval --pursuers runs/fast-td3-0/pursuer.pt --evader scripted --speed-ratio 1.4 --episodes 100 --seed 1000
+
+Measured here (one shared core, torch 1 thread, defaults, random start, scripted enemy): after 12 min the eval above
+gives 48% [38.5, 57.7] (seed 0) and 50% [40.4, 59.6] (seed 1) captured at ratio 1.4, with the curriculum at 1.4 and
+1.2; the held-out capture of successive snapshots swings by tens of points. |Q - G_MC| stays near the error of a
+constant guess (a return depends on the whole team's future; a regression fitted on the returns does no better),
+while the calibration slope rises toward 1.
 """
 
 from __future__ import annotations
