@@ -145,3 +145,21 @@ def open_run_log(args: argparse.Namespace, command: str, cfg: ScenarioConfig, se
     meta = run_metadata(command, cfg, seed=seed, policy=policy,
                         checkpoint_path=checkpoint if checkpoint and Path(checkpoint).exists() else None)
     return RunLog.open(folder / "run.mcap", meta, cfg=cfg, rerun_sink=sink), folder
+
+
+def write_eval_run(args: argparse.Namespace, cfg: ScenarioConfig, report: dict, pursuer_spec: str, channel: str,
+                   rows: list[dict]) -> Path:
+    """An eval run folder: `report.json` (the report as printed with --json) and `run.mcap` with `rows` on the
+    eval channel named `channel`; returns the folder."""
+    import json
+
+    from logs.metadata import run_metadata
+    from logs.runlog import RunLog
+
+    out = run_dir("eval", args.out)
+    (out / "report.json").write_text(json.dumps(report, indent=2, default=float))
+    meta = run_metadata("eval", cfg, seed=args.seed, policy=pursuer_spec,
+                        checkpoint_path=pursuer_spec if Path(pursuer_spec).is_file() else None)
+    with RunLog.open(out / "run.mcap", meta, cfg=cfg) as log:
+        log.log_eval(channel, rows)
+    return out

@@ -111,19 +111,9 @@ def _table(report: dict, cfg, args) -> str:
 
 
 def _write(args, cfg, report: dict, pursuer_spec: str):
-    from pathlib import Path
+    from swarm.common import write_eval_run
 
-    from logs.metadata import run_metadata
-    from logs.runlog import RunLog
-    from swarm.common import run_dir
-
-    out = run_dir("eval", args.out)
-    (out / "report.json").write_text(json.dumps(report, indent=2, default=float))
-    meta = run_metadata("eval", cfg, seed=args.seed, policy=pursuer_spec,
-                        checkpoint_path=pursuer_spec if Path(pursuer_spec).is_file() else None)
-    with RunLog.open(out / "run.mcap", meta, cfg=cfg) as log:
-        rows = [{"enemy": name, **{k: m[k]["rate"] for k in ("success", "defended", "breach")},
-                 "episodes": m["episodes"], "worst": name == report["worst"]}
-                for name, m in report["members"].items()]
-        log.log_eval("eval suite", rows)
-    return out
+    rows = [{"enemy": name, **{k: m[k]["rate"] for k in ("success", "defended", "breach")},
+             "episodes": m["episodes"], "worst": name == report["worst"]}
+            for name, m in report["members"].items()]
+    return write_eval_run(args, cfg, report, pursuer_spec, "eval suite", rows)

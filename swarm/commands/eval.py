@@ -123,19 +123,9 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _write(args, cfg, body: dict, pursuer_spec: str):
-    from pathlib import Path
+    from swarm.common import write_eval_run
 
-    from logs.metadata import run_metadata
-    from logs.runlog import RunLog
-    from swarm.common import run_dir
-
-    out = run_dir("eval", args.out)
-    (out / "report.json").write_text(json.dumps(body, indent=2, default=float))
-    meta = run_metadata("eval", cfg, seed=args.seed, policy=pursuer_spec,
-                        checkpoint_path=pursuer_spec if Path(pursuer_spec).is_file() else None)
-    with RunLog.open(out / "run.mcap", meta, cfg=cfg) as log:
-        rows = [{"team_size": k, **{m: (v[m]["rate"] if isinstance(v[m], dict) else v[m])
-                                    for m in ("success", "defended", "breach")}, "episodes": v["episodes"]}
-                for k, v in body["by_team_size"].items()]
-        log.log_eval("eval", rows)
-    return out
+    rows = [{"team_size": k, **{m: (v[m]["rate"] if isinstance(v[m], dict) else v[m])
+                                for m in ("success", "defended", "breach")}, "episodes": v["episodes"]}
+            for k, v in body["by_team_size"].items()]
+    return write_eval_run(args, cfg, body, pursuer_spec, "eval", rows)
