@@ -332,7 +332,9 @@ class Run:
         self.scale = ckpt.action_scale(self.scenario)
         self.env_steps = self.world_steps = self.samples = 0
         self.episodes = self.captures = 0
-        self.timers = {"sim": 0.0, "act": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
+        # seconds spent: sim = the worlds' own step (BatchedPursuitEnv.step), enemy = its policy, act = the actor
+        # and exploration noise, store = the replay, learn = sampling and updates, eval = held-out evaluations
+        self.timers = {"sim": 0.0, "enemy": 0.0, "act": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
 
     @property
     def scenario(self) -> ScenarioConfig:
@@ -359,6 +361,7 @@ class Run:
         actions = np.zeros((B, U + 1, ACTION_DIM))
         actions[:, :U] = act * self.scale
         actions[:, U] = enemy_actions(self.env.world, self.env.cfg, self.direct)
+        t_enemy = time.perf_counter()
         nxt, rew, term, trunc, info = self.env.step(actions)
         t2 = time.perf_counter()
         done = info["done"]
@@ -380,7 +383,8 @@ class Run:
         self.world_steps += B
         t3 = time.perf_counter()
         self.timers["act"] += t1 - t0
-        self.timers["sim"] += t2 - t1
+        self.timers["enemy"] += t_enemy - t1
+        self.timers["sim"] += t2 - t_enemy
         self.timers["store"] += t3 - t2
 
     def learn(self) -> dict[str, float]:

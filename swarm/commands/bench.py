@@ -1,4 +1,4 @@
-"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout), each against a reference measured in the
+"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout, train), each against a reference measured in the
 same run. Each target's code lives with its package; this module only dispatches, importing lazily."""
 
 from __future__ import annotations
@@ -13,14 +13,18 @@ TARGETS = {
     "log": ("swarm.log_cost", "run_bench_log"),       # logs.bench + a lockstep SITL + bridge run, logged or not
     "bridge": ("bridge.bench", "run_bench_bridge"),
     "rollout": ("swarm.rollout_bench", "run_bench_rollout"),   # the batch-invariant actor forward vs the old one
+    "train": ("swarm.train_bench", "run_bench_train"),       # the FastTD3 learner vs the world's own step rate
 }
+TAKES_ARGS = {"train"}      # targets whose function takes the parsed arguments (their options below)
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge | rollout)",
+    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge | rollout | train)",
                               description="Run one benchmark and print its figures (or JSON with --json).")
     p.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    from swarm.train_bench import add_arguments
+    add_arguments(p)
     p.set_defaults(func=run)
 
 
@@ -34,5 +38,8 @@ def run(args: argparse.Namespace) -> int:
         if err.name and module_name.startswith(err.name):
             raise UserError(f"bench {args.target}: {module_name} is not built yet") from None
         raise
-    getattr(module, fn_name)(json_out=args.json)
+    if args.target in TAKES_ARGS:
+        getattr(module, fn_name)(args)
+    else:
+        getattr(module, fn_name)(json_out=args.json)
     return 0
