@@ -55,7 +55,6 @@ from policies.distributional import DistributionalTwinCritic, clipped_double_tar
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
-from policies.td3 import soft_update_
 
 
 def _h(default, doc: str):
@@ -102,7 +101,8 @@ class FastTD3Config:
     eval_episodes: int = _h(64, "held-out episodes per evaluation")
     eval_seed: int = _h(20_000, "seed of the held-out episodes (apart from training and the 1000-1999 test seeds)")
     bf16: bool = _h(False, "updates under bfloat16 autocast (CPU AVX512-BF16: faster matrix products)")
-    torch_threads: int = _h(1, "torch intra-op threads")
+    torch_threads: int = _h(1, "torch intra-op threads (2 on the two shared cores ran 2-5x slower than 1)")
+    fused_adam: bool = _h(True, "AdamW's fused CPU kernel (same update, one pass over the parameters)")
 
     @property
     def stages(self) -> tuple[Stage, ...]:
@@ -128,9 +128,8 @@ class FastTD3:
         init_module_(self.critic, generator)     # from the run's seed, not torch's global generator
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.AdamW(self.actor.parameters(), lr=cfg.lr_actor, weight_decay=cfg.weight_decay)
-        self.critic_opt = torch.optim.AdamW(self.critic.parameters(), lr=cfg.lr_critic,
-                                            weight_decay=cfg.weight_decay)
+        self.actor_opt = _adamw(self.actor.parameters(), cfg.lr_actor, cfg.weight_decay, cfg.fused_adam)
+        self.critic_opt = _adamw(self.critic.parameters(), cfg.lr_critic, cfg.weight_decay, cfg.fused_adam)
         self.norm = RunningNormalizer(OBS_DIM)
         self.n_updates = 0
 
@@ -147,6 +146,20 @@ class FastTD3:
         """[M, ACTION_DIM] deterministic tanh actions of raw pursuer observations [M, OBS_DIM]."""
         with torch.no_grad():
             return self.actor(self.norm(torch.from_numpy(obs))).numpy()
+
+    def explore_act(self, obs: np.ndarray) -> np.ndarray:
+        """`act` for collecting: under bfloat16 autocast when `cfg.bf16` (its rounding is far below the
+        exploration noise); evaluation and checkpoints fly `act` in float32."""
+        if not self.cfg.bf16:
+            return self.act(obs)
+        with torch.no_grad(), torch.autocast("cpu", dtype=torch.bfloat16):
+            return self.actor(self.norm(torch.from_numpy(obs))).float().numpy()
+
+    def soft_update(self, name: str) -> None:
+        """Target of network `name` ("actor" or "critic") moves by tau toward it (one foreach lerp)."""
+        target = list(getattr(self, name + "_target").parameters())
+        with torch.no_grad():
+            torch._foreach_lerp_(target, list(getattr(self, name).parameters()), self.cfg.tau)
 
     def q_values(self, critic_obs: np.ndarray, action: np.ndarray) -> np.ndarray:
         """[M] min(Q1, Q2) (scaled return) of raw critic rows and tanh actions."""
@@ -184,14 +197,25 @@ class FastTD3:
             loss_pi.backward()
             self.actor_opt.step()
             self.critic.requires_grad_(True)
-            soft_update_(self.actor_target, self.actor, cfg.tau)
+            self.soft_update("actor")
             metrics["losses/actor"] = float(loss_pi.detach())
-        soft_update_(self.critic_target, self.critic, cfg.tau)
+        self.soft_update("critic")
         return metrics
 
     def folded_actor(self) -> Actor:
         """The actor with the normaliser folded in: flies raw observations."""
         return fold_into_actor(self.actor, self.norm)
+
+
+def _adamw(params, lr: float, weight_decay: float, fused: bool) -> torch.optim.AdamW:
+    """AdamW; the fused CPU kernel (one pass over all parameters) when asked for and this torch has it."""
+    params = list(params)
+    if fused:
+        try:
+            return torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay, fused=True)
+        except (RuntimeError, TypeError, ValueError):
+            pass
+    return torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay)
 
 
 def critic_rows(obs: np.ndarray) -> np.ndarray:
@@ -352,8 +376,10 @@ class Run:
         t0 = time.perf_counter()
         own = self.obs[:, :U]                                                            # [B, U, OBS_DIM]
         alive = self.env.world.alive[:, :U]
-        self.learner.norm.update(own[alive])
-        act = self.learner.act(own.reshape(-1, OBS_DIM)).reshape(B, U, ACTION_DIM)
+        flown = own[alive]                                   # the actor flies alive pursuers only (the others'
+        self.learner.norm.update(flown)                      # actions are not stored and move nothing)
+        act = np.zeros((B, U, ACTION_DIM), np.float32)
+        act[alive] = self.learner.explore_act(flown)
         act = act + self.rng_noise.standard_normal(act.shape, np.float32) * self.sigma[:, None, None].astype(
             np.float32)
         np.clip(act, -1.0, 1.0, out=act)

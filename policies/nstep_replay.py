@@ -23,11 +23,17 @@ class NStepReplay:
 
     def __init__(self, capacity: int, obs_dim: int, action_dim: int, n: int, gamma: float):
         self.capacity, self.n, self.gamma = capacity, n, gamma
-        self.obs = torch.zeros(capacity, obs_dim)
-        self.action = torch.zeros(capacity, action_dim)
-        self.ret = torch.zeros(capacity)           # n-step reward sum G
-        self.discount = torch.zeros(capacity)      # gamma^m, 0 after a terminal
-        self.boot_obs = torch.zeros(capacity, obs_dim)
+        # one row of storage per transition, [obs | action | G | discount | boot_obs], so a sample is one gather;
+        # the fields are column views of it
+        cols = np.cumsum([0, obs_dim, action_dim, 1, 1, obs_dim])
+        self._rows = torch.zeros(capacity, int(cols[-1]))
+        self._cols = {name: (int(a), int(b)) for name, a, b in
+                      zip(("obs", "action", "ret", "discount", "boot_obs"), cols[:-1], cols[1:])}
+        self.obs = self._rows[:, cols[0]:cols[1]]
+        self.action = self._rows[:, cols[1]:cols[2]]
+        self.ret = self._rows[:, cols[2]]               # n-step reward sum G
+        self.discount = self._rows[:, cols[3]]          # gamma^m, 0 after a terminal
+        self.boot_obs = self._rows[:, cols[4]:cols[5]]
         self.size = 0
         self.head = 0                              # next row to write
         self.window: deque[dict[str, np.ndarray]] = deque()
@@ -56,24 +62,33 @@ class NStepReplay:
         stack = lambda key: np.stack([s[key][keep] for s in steps])                      # [n, K]
         ret, discount, index = nstep_targets(stack("reward"), stack("terminated"), stack("truncated"),
                                              self.gamma, self.n)
-        next_obs = np.stack([s["next_obs"][keep] for s in steps])                        # [n, K, obs_dim]
-        boot = next_obs[index[0], np.arange(len(keep))]
+        # the bootstrap row of each kept stream: the observation after step index[0] of the window
+        boot = np.empty((len(keep),) + first["next_obs"].shape[1:], first["next_obs"].dtype)
+        for m in np.unique(index[0]):
+            sel = np.flatnonzero(index[0] == m)
+            boot[sel] = steps[m]["next_obs"][keep[sel]]
         self._write(first["obs"][keep], first["action"][keep], ret[0], discount[0], boot)
         return len(keep)
 
     def _write(self, obs, action, ret, discount, boot_obs) -> None:
         k = len(obs)
-        rows = (self.head + np.arange(k)) % self.capacity
-        idx = torch.from_numpy(rows)
-        self.obs[idx] = torch.as_tensor(obs, dtype=torch.float32)
-        self.action[idx] = torch.as_tensor(action, dtype=torch.float32)
-        self.ret[idx] = torch.as_tensor(ret, dtype=torch.float32)
-        self.discount[idx] = torch.as_tensor(discount, dtype=torch.float32)
-        self.boot_obs[idx] = torch.as_tensor(boot_obs, dtype=torch.float32)
+        block = np.empty((k, self._rows.shape[1]), np.float32)
+        for name, value in (("obs", obs), ("action", action), ("ret", ret), ("discount", discount),
+                            ("boot_obs", boot_obs)):
+            a, b = self._cols[name]
+            block[:, a:b] = np.asarray(value).reshape(k, b - a)
+        if k > self.capacity:                      # only the newest `capacity` rows survive
+            block = block[-self.capacity:]
+            self.head = (self.head + k - self.capacity) % self.capacity
+            k = self.capacity
+        first = min(k, self.capacity - self.head)   # up to the ring's end, then from its start
+        self._rows[self.head:self.head + first] = torch.from_numpy(block[:first])
+        self._rows[:k - first] = torch.from_numpy(block[first:])
         self.head = int((self.head + k) % self.capacity)
         self.size = min(self.size + k, self.capacity)
 
     def sample(self, rng: np.random.Generator, batch_size: int) -> dict[str, torch.Tensor]:
-        idx = torch.from_numpy(rng.integers(0, self.size, batch_size))
-        return {"obs": self.obs[idx], "action": self.action[idx], "ret": self.ret[idx],
-                "discount": self.discount[idx], "boot_obs": self.boot_obs[idx]}
+        rows = self._rows[torch.from_numpy(rng.integers(0, self.size, batch_size))]
+        out = {name: rows[:, a:b] for name, (a, b) in self._cols.items()}
+        out["ret"], out["discount"] = out["ret"][:, 0], out["discount"][:, 0]
+        return out
