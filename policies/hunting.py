@@ -42,7 +42,7 @@ from sim.frames import velocity_enu
 from sim.policy import steer
 from sim.world import World
 from policies import scripted
-from policies.scripted import _avoid_nfz, _keep_inside, _lead_point, _nfz_brake, _unit
+from policies.scripted import avoid_nfz, keep_inside, lead_point, nfz_brake, unit
 
 WAIT_S = 60.0             # episode time before anyone hunts (s)
 STAND_OFF_M = 120.0       # the enemy is this far outside the PA edge (m) ...
@@ -86,12 +86,12 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     pos = sub.pos_m[:, :U]
     enemy = sub.pos_m[:, -1]
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
-    lead = _lead_point(enemy, velocity_enu(sub.speed_m_s[:, -1], sub.heading_rad[:, -1]), dist, cfg)
-    desired = _keep_inside(cfg, pos, _avoid_nfz(sub, pos, _unit(lead - pos)))
+    lead = lead_point(enemy, velocity_enu(sub.speed_m_s[:, -1], sub.heading_rad[:, -1]), dist, cfg)
+    desired = keep_inside(cfg, pos, avoid_nfz(sub, pos, unit(lead - pos)))
     heading = np.zeros(sub.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
     speed = np.zeros(sub.heading_rad.shape)
-    speed[:, :U] = np.where(_nfz_brake(sub, pos, sub.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
+    speed[:, :U] = np.where(nfz_brake(sub, pos, sub.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
                             cfg.pursuer_speed_max_m_s)
     chase = steer(sub, cfg, heading, speed)
     hunt_sub = hunt[rows]

@@ -57,7 +57,8 @@ _E_HORIZON = len(_E_T)
 _E_NEAR = 3                  # nearest pursuers / NFZs the rollouts check
 
 
-def _unit(v: np.ndarray) -> np.ndarray:
+def unit(v: np.ndarray) -> np.ndarray:
+    """v [..., 2] scaled to unit length along the last axis (zero vectors stay zero)."""
     n = np.linalg.norm(v, axis=-1, keepdims=True)
     return v / np.maximum(n, 1e-9)
 
@@ -219,7 +220,7 @@ _E = dict(press_at=0.55, lag_s=0.0, dash_margin=2.0, standoff_s=8.0, gap_detour=
 # pursuit
 # ---------------------------------------------------------------------------------------------------------------
 
-def _avoid_nfz(world: World, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
+def avoid_nfz(world: World, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
     """Bend a desired unit direction [B, N, 2] at positions [B, N, 2] around nearby NFZs (go round the side the
     desired direction already leans to)."""
     rel = pos[:, :, None, :] - world.nfz_center_m[:, None, :, :]                  # [B, N, K, 2] centre -> uav
@@ -232,15 +233,15 @@ def _avoid_nfz(world: World, pos: np.ndarray, desired: np.ndarray) -> np.ndarray
     weight = np.clip(1.0 - edge / _NFZ_LOOKAHEAD_M, 0.0, 1.0) * world.nfz_present[:, None, :]
     weight = weight * np.where(heading_in, 1.0, 0.3)
     push = (weight[..., None] * (2.0 * side * tangent + out * (1.0 + 2.0 * (edge < 5.0)[..., None]))).sum(axis=2)
-    bent = _unit(desired + push)
+    bent = unit(desired + push)
     # close to an edge: drop any component of the heading that points into the NFZ
     inward = np.sum(bent[:, :, None, :] * -out, axis=-1)                             # [B, N, K]
     close = (edge < _NFZ_HARD_M) & world.nfz_present[:, None, :] & (inward > 0)
     bent = bent + (np.where(close, inward + 0.3, 0.0)[..., None] * out).sum(axis=2)
-    return _unit(bent)
+    return unit(bent)
 
 
-def _nfz_brake(world: World, pos: np.ndarray, heading: np.ndarray) -> np.ndarray:
+def nfz_brake(world: World, pos: np.ndarray, heading: np.ndarray) -> np.ndarray:
     """[B, N] True where a UAV is near an NFZ edge and its current heading points into it (slow down to turn)."""
     rel = pos[:, :, None, :] - world.nfz_center_m[:, None, :, :]
     dist = np.linalg.norm(rel, axis=-1)
@@ -251,13 +252,15 @@ def _nfz_brake(world: World, pos: np.ndarray, heading: np.ndarray) -> np.ndarray
     return ((edge < _NFZ_HARD_M) & (inward > 0.3) & world.nfz_present[:, None, :]).any(axis=2)
 
 
-def _keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
+def keep_inside(cfg: ScenarioConfig, pos: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """Bend a desired unit direction [B, N, 2] at positions [B, N, 2] back from the battlefield's edges (pushed
+    inward within `_EDGE_MARGIN_M` of an edge)."""
     lo = np.clip((_EDGE_MARGIN_M - pos) / _EDGE_MARGIN_M, 0.0, None)
     hi = np.clip((pos - (np.array([cfg.width_m, cfg.height_m]) - _EDGE_MARGIN_M)) / _EDGE_MARGIN_M, 0.0, None)
-    return _unit(desired + 3.0 * (lo - hi))
+    return unit(desired + 3.0 * (lo - hi))
 
 
-def _lead_point(enemy: np.ndarray, enemy_vel: np.ndarray, dist: np.ndarray, cfg: ScenarioConfig) -> np.ndarray:
+def lead_point(enemy: np.ndarray, enemy_vel: np.ndarray, dist: np.ndarray, cfg: ScenarioConfig) -> np.ndarray:
     """[B, U, 2] ENU point a pursuer `dist` [B, U] metres from the enemy (at `enemy` [B, 2], velocity `enemy_vel`
     [B, 2] m/s) leads it to: the enemy advanced by the time to close at both top speeds."""
     closing = cfg.pursuer_speed_max_m_s + cfg.evader_speed_max_m_s
@@ -282,7 +285,7 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
     # --- intercept: earliest point of the enemy's predicted paths this pursuer reaches first
     t = np.linspace(0.0, _P["horizon_s"], 21, dtype=np.float32)[1:]                  # [T]
-    to_pa_dir = _unit(pa - enemy)
+    to_pa_dir = unit(pa - enemy)
     pts = enemy[:, None, None] + np.stack([e_vel, v_e * to_pa_dir], axis=1)[:, :, None] * t[None, None, :, None]
     # pts [B, 2 paths, T, 2]; stop each path at the PA (the enemy does not go beyond it)
     dxy = pts[:, :, None].astype(np.float32) - pos[:, None, :, None].astype(np.float32)
@@ -306,24 +309,24 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     erank = np.argsort(order, axis=1, kind="stable")
     max_eng = np.maximum(np.ceil(nf * _P["engage_frac"]), 1)
     engage &= (erank < max_eng) | (dist < _P["close_m"])
-    lead = np.where((dist < _P["close_m"])[..., None], _lead_point(enemy, e_vel, dist, cfg), intercept)
+    lead = np.where((dist < _P["close_m"])[..., None], lead_point(enemy, e_vel, dist, cfg), intercept)
     target = np.where(engage[..., None], lead, post)
 
     to_target = target - pos
-    desired = _unit(to_target)
+    desired = unit(to_target)
     # keep clear of teammates
     mate = pos[:, :, None, :] - pos[:, None, :, :]
     mate_d = np.linalg.norm(mate, axis=-1)
     mate_w = np.clip(1.0 - mate_d / (_P["mate_m"]), 0.0, 1.0) ** 2 * alive[:, None, :] * alive[:, :, None]
     mate_w = mate_w * (1 - np.eye(U))[None] * _P["mate_w"]
-    desired = _unit(desired + (mate_w[..., None] * _unit(mate)).sum(axis=2))
-    desired = _keep_inside(cfg, pos, _avoid_nfz(world, pos, desired))
+    desired = unit(desired + (mate_w[..., None] * unit(mate)).sum(axis=2))
+    desired = keep_inside(cfg, pos, avoid_nfz(world, pos, desired))
     heading = np.zeros(world.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
     target_dist = np.linalg.norm(to_target, axis=-1)
     speed = np.zeros(world.heading_rad.shape)
     speed[:, :U] = np.where(engage | (target_dist > 4.0), v_p, cfg.pursuer_speed_min_m_s)
-    speed[:, :U] = np.where(_nfz_brake(world, pos, world.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s, speed[:, :U])
+    speed[:, :U] = np.where(nfz_brake(world, pos, world.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s, speed[:, :U])
     actions = steer(world, cfg, heading, speed)
     actions[:, -1] = 0.0
     return actions

@@ -16,15 +16,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from sim import slots
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
 from sim.world import World
 
 
 def reference_angle(world: World) -> np.ndarray:
     """[B] ENU bearing from the enemy to the PA centre (rad)."""
-    d = world.pa_center_m - world.pos_m[:, -1]
-    return np.arctan2(d[:, 1], d[:, 0])
+    return slots.reference_angle(world.pos_m, world.pa_center_m)
 
 
 def slot_angles(world: World) -> np.ndarray:
@@ -59,24 +58,8 @@ def chord_table(cfg: ScenarioConfig, U: int) -> np.ndarray:
 
 def assign_slots(world: World, mask: np.ndarray | None = None) -> World:
     """Reassign slots in the worlds where `mask` [B] is True (all if None); see the module docstring."""
-    n_pursuers = world.n_pursuer_slots
-    alive = world.alive[:, :-1]
-    rel = world.pos_m[:, :-1] - world.pos_m[:, -1:]
-    bearing = wrap_pi(np.arctan2(rel[..., 1], rel[..., 0]) - reference_angle(world)[:, None])  # [B, U]
-    order_key = np.where(alive, bearing, np.inf)
-    rank = np.argsort(np.argsort(order_key, axis=1, kind="stable"), axis=1, kind="stable")   # [B, U]
-    n_alive = alive.sum(axis=1)
-    n = np.maximum(n_alive, 1)[:, None]
-    shifts = np.arange(n_pursuers)[:, None, None]                                              # [S, 1, 1]
-    slot_candidates = (rank[None] + shifts) % n[None]                                          # [S, B, U]
-    error = wrap_pi(bearing[None] - 2 * np.pi * slot_candidates / n[None])
-    cost = np.where(alive[None], error**2, 0.0).sum(axis=2)                                     # [S, B]
-    cost = np.where(shifts[:, :, 0] < n_alive[None], cost, np.inf)                              # only n shifts
-    best = np.argmin(cost, axis=0)                                                              # [B]
-    slot = np.take_along_axis(slot_candidates, best[None, :, None], axis=0)[0]
-    slot = np.where(alive, slot, -1)
-    full_slot = np.concatenate([slot, np.full((world.batch_size, 1), -1)], axis=1)
+    slot, n_slots = slots.assigned_slots(world.pos_m, world.alive, world.pa_center_m)
     if mask is not None:
-        full_slot = np.where(mask[:, None], full_slot, world.slot)
-        n_alive = np.where(mask, n_alive, world.n_slots)
-    return world.replace(slot=full_slot.astype(np.int64), n_slots=n_alive.astype(np.int64))
+        slot = np.where(mask[:, None], slot, world.slot)
+        n_slots = np.where(mask, n_slots, world.n_slots)
+    return world.replace(slot=slot.astype(np.int64), n_slots=n_slots.astype(np.int64))

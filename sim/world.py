@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.slots import assigned_slots
 
 
 class Outcome(enum.IntEnum):
@@ -146,8 +147,6 @@ def build_world(cfg: ScenarioConfig, pursuer_pos_m, pursuer_speed_m_s, pursuer_h
     For hand-built test worlds and for the bridge, which assembles a world from telemetry. Encirclement slots are
     assigned as at reset; reassign or copy them when continuing an episode.
     """
-    from sim.encircle import assign_slots  # encircle imports this module
-
     U, K = cfg.n_pursuers_max, cfg.n_nfz
     p_pos = np.asarray(pursuer_pos_m, dtype=np.float64).reshape(-1, 2)
     n = len(p_pos)
@@ -188,4 +187,5 @@ def build_world(cfg: ScenarioConfig, pursuer_pos_m, pursuer_speed_m_s, pursuer_h
         nfz_center_m=nfz_center, nfz_radius_m=nfz_radius, nfz_present=nfz_present,
         step=np.array([step], dtype=np.int64), outcome=np.zeros(1, dtype=np.int8),
     )
-    return assign_slots(world)
+    slot, n_slots = assigned_slots(world.pos_m, world.alive, world.pa_center_m)
+    return world.replace(slot=slot, n_slots=n_slots)
