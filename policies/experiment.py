@@ -7,8 +7,9 @@
   pursuit); counts pooled over training seeds, 95% Wilson intervals. With `eval_evaders`, every run and
   baseline meets each of those enemies, one panel and one table each, and every algorithm is paired with the
   last one (GM-TD3 by default) on the same episodes (exact McNemar p, `sim.evaluate.paired_capture`).
-Writes PNG plots and a markdown table into `out_dir` (docs/ by default). Trained runs are cached in `runs_dir`
-(a run whose config matches and that finished is not trained again).
+Writes PNG plots and a markdown table into `out_dir` (runs/experiment/ by default; docs/experiments/ keeps the
+reported ones). Trained runs are cached in `runs_dir` (a run whose config matches and that finished is not trained
+again).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class ExperimentConfig:
     eval_episodes: int = 200              # per algorithm, seed and ratio
     eval_seed: int = 20_000               # held out: training draws its own worlds, validation uses 10_000
     train: dict = field(default_factory=dict)   # TrainConfig overrides shared by every run
-    out_dir: str = "docs"
+    out_dir: str = "runs/experiment"      # plots and table, beside the cached runs
     runs_dir: str = "runs/experiment"
 
     @classmethod

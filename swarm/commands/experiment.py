@@ -23,7 +23,8 @@ from swarm.commands.train import ALGOS
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("experiment", help="reproduce the paper's comparisons (plots + table into docs/)",
+    p = subparsers.add_parser("experiment",
+                              help="reproduce the paper's comparisons (plots + table into runs/experiment/)",
                               description=__doc__, formatter_class=options.RawDescriptionDefaultsOnceFormatter)
     # The defaults named below are ExperimentConfig's (and .reduced()'s); tests/test_cli_errors.py checks them
     p.add_argument("name", choices=["paper"], help="which experiment")
@@ -49,7 +50,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="scenario TOML (its keys and [layout]) for every run and evaluation; replaces the "
                         "--config's [scenario] table")
     p.add_argument("--out", type=options.output_dir_path, metavar="DIR",
-                   help="where plots and the table go (default docs/)")
+                   help="where plots and the table go (default runs/experiment/)")
     p.add_argument("--runs", type=options.output_dir_path, metavar="DIR",
                    help="where the training runs go (default runs/experiment)")
     p.set_defaults(func=run)

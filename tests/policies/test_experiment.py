@@ -71,3 +71,7 @@ def test_experiment_cli_trains_against_the_configs_enemy_and_refuses_a_bad_evalu
                  "--runs", str(tmp_path / "runs"), "--out", str(tmp_path / "docs"), check=False)
     assert proc.returncode != 0 and "nowhere/enemy.pt" in proc.stderr and "Traceback" not in proc.stderr
     assert not (tmp_path / "runs").exists()            # refused before any training
+
+
+def test_an_experiment_writes_under_runs_unless_told_otherwise():
+    assert ExperimentConfig().out_dir.startswith("runs/") and ExperimentConfig.reduced().out_dir.startswith("runs/")
