@@ -142,6 +142,9 @@ def run_bench_train(args: argparse.Namespace | None = None, json_out: bool | Non
         "learner_sample_ms": statistics.median(sample_ms),
         "rollout_part_share": {k: v / max(collect_s, 1e-12) for k, v in parts.items()},
         "rollout_part_ms_per_step": {k: 1e3 * v / max(collect_calls, 1) for k, v in parts.items()},
+        # what bounds the rollout: each part alone as world-steps/s, and the rollout were the enemy free
+        "rollout_part_world_steps_per_s": {k: B * collect_calls / max(v, 1e-12) for k, v in parts.items()},
+        "rollout_without_enemy_world_steps_per_s": B * collect_calls / max(collect_s - parts["enemy"], 1e-12),
         "ratio_rollout_to_world": rollout / world,
         "ratio_learner_samples_to_world": samples / world,
         "training_world_steps_per_s": B / per_step_s,
@@ -169,6 +172,9 @@ def _print(f: dict, log) -> None:
         f"{yes(f['rollout_target_met'])}")
     shares = ", ".join(f"{k} {v:.0%}" for k, v in f["rollout_part_share"].items())
     log(f"    time of a collect step: {shares}")
+    alone = ", ".join(f"{k} {v:,.0f}" for k, v in f["rollout_part_world_steps_per_s"].items())
+    log(f"    each part alone, world-steps/s: {alone}; the rollout without the enemy's policy: "
+        f"{f['rollout_without_enemy_world_steps_per_s']:,.0f}")
     log(f"  learner (FastTD3.update):    {f['learner_samples_per_s']:10,.0f} samples/s       "
         f"ratio {f['ratio_learner_samples_to_world']:.3f}   target {f['target_learner_samples_per_s']:,.0f}: "
         f"{yes(f['learner_target_met'])}   ({f['learner_updates_per_s']:.1f} updates/s x {f['batch_size']}, "
