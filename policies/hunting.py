@@ -5,8 +5,8 @@ and `residual_hunting_pursuer.pt`; `policies.residual`).
 
 Why: the guard ring of `policies.scripted.pursuers` never leaves the PA, so an enemy that waits outside it is
 never caught. The enemy trained through the safety layer (`policies/pretrained/cotrained_safe_evader.pt`) does
-exactly that: the ring times out in 36-45% of the episodes at ratios 1.4-2 (docs/RESULTS.md, "The enemy trained
-through the layer").
+exactly that: the ring times out in 36-45% of the episodes at ratios 1.4-2
+(docs/notebook/2026-12-12-enemy-trained-through-the-layer.md).
 
 The rule (batched, no loop over worlds):
 - Hunt when the episode is older than `WAIT_S`, at least `MIN_TEAM` pursuers are alive, and the enemy is more than
