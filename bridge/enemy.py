@@ -1,12 +1,15 @@
 """The enemy's track, from ADSB_VEHICLE (lat/lon in 1e-7 deg, heading in centidegrees, speed in cm/s) and, where
 the vehicle offers it, OBSTACLE_DISTANCE_3D in float local NED (about 1e-5 m at 500 m instead of about 1 cm).
-Every vehicle's link carries the same track; the newest report wins. Converted to ENU with `sim.frames` only."""
+Every vehicle's link carries the same track; the newest report wins. The float track is in the reporting
+vehicle's local frame: it is moved into the battlefield frame with that vehicle's `Placement` (and not taken from
+a vehicle without a known EKF origin). Converted to ENU with `sim.frames` only."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
+from bridge.placement import Placement, Source
 from sim import frames
 
 
@@ -24,6 +27,7 @@ class EnemyTrack:
         self.adsb_wall_s = -math.inf
         self.local = None                  # latest OBSTACLE_DISTANCE_3D of the enemy
         self.local_wall_s = -math.inf
+        self.placements: dict[int, Placement] = {}   # by system id, once the bridge has placed the vehicles
 
     def update(self, msg, wall_s: float) -> None:
         kind = msg.get_type()
@@ -35,6 +39,9 @@ class EnemyTrack:
         elif kind == "OBSTACLE_DISTANCE_3D" and self.icao is not None and int(msg.obstacle_id) == self.icao & 0xFFFF:
             if not (math.isfinite(msg.x) and math.isfinite(msg.y)):
                 return  # a NaN track would reach the policy; keep the last good one
+            placement = self.placements.get(msg.get_srcSystem())
+            if placement is not None and placement.source is Source.GLOBAL_POSITION:
+                return  # in a local frame whose origin the vehicle never told
             if self.local is None or msg.time_boot_ms >= self.local.time_boot_ms:
                 self.local, self.local_wall_s = msg, wall_s
 
@@ -51,7 +58,11 @@ class EnemyTrack:
             return None
         use_local = self.local is not None and (wall_s is None or wall_s - self.local_wall_s <= local_fresh_s)
         if use_local:
-            pos = frames.ned_to_enu((float(self.local.x), float(self.local.y)))
+            north, east = float(self.local.x), float(self.local.y)
+            placement = self.placements.get(self.local.get_srcSystem())
+            if placement is not None:
+                north, east = placement.local_to_battlefield_ned(north, east)
+            pos = frames.ned_to_enu((north, east))
         else:
             pos = frames.geodetic_to_enu(self.adsb.lat / 1e7, self.adsb.lon / 1e7, *origin_deg)
         speed, heading = 0.0, 0.0

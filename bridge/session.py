@@ -20,6 +20,7 @@ from bridge.autopilot import identify
 from bridge.errors import BridgeError, UnknownAutopilot
 from bridge.flight import hold_all, take_control, wait_airborne
 from bridge.link import Link
+from bridge.placement import Source
 from bridge.setpoints import SetpointMode
 from bridge.snapshot import Snapshot
 from bridge.swarm_link import SwarmLink
@@ -44,6 +45,9 @@ class BridgeOptions:
     enemy_icao: int | None = None
     record: bool = False
     signing_key: bytes | None = field(default=None, repr=False)   # MAVLink 2 signing (bridge.signing); never logged
+    battlefield_origin_deg: tuple[float, float] | None = None     # the battlefield's south-west corner (lat, lon);
+                                                                  # None: the vehicles' shared EKF origin
+    sync_wait_s: float = 0.5           # sync: tick anyway when some vehicle's sample is this late (wall s)
 
 
 BRIDGE_METADATA = "swarm.bridge"     # MCAP metadata record: how the bridge flew (what a replay needs)
@@ -133,8 +137,14 @@ class Bridge:
         if len(snapshot.teams) > 1:
             say(f"{len(link.vehicles)} vehicles > n_pursuers_max {cfg.n_pursuers_max}: flying "
                 f"{len(snapshot.teams)} independent teams (they do not see each other)")
+        battlefield = opt.battlefield_origin_deg
+        origin = setup.place(link, cfg, None if battlefield is None else (battlefield[0], battlefield[1]))
+        sources = {v.placement.source for v in link.vehicles}
+        if sources != {Source.SHARED_ORIGIN}:
+            say(f"battlefield frame: south-west corner ({origin[0]:.7f}, {origin[1]:.7f})")
+            for v in link.vehicles:
+                say(f"{v.name}: {v.placement.describe()}")
         streams = setup.request_streams(link, self.period_s)
-        origin = setup.fetch_origin(link)
         params = setup.read_params(link, list(setup.LIMIT_PARAMS) + ["SIM_PA_RADIUS"])
         notes = setup.check_limits(params, cfg)
         for note in notes:
@@ -152,6 +162,7 @@ class Bridge:
             + (" (lockstep: one tick per telemetry instant)" if opt.sync else ""))
         control = ControlLoop(link, snapshot, fld, origin, self.policy, cfg, ControlOptions(
             mode=opt.mode, period_s=self.period_s, sync=opt.sync, heartbeat_timeout_s=opt.heartbeat_timeout_s,
+            sync_wait_s=opt.sync_wait_s,
             enemy_stale_s=opt.enemy_stale_s, landed_state=streams["landed_state"],
             enemy_local=streams["enemy_local"], duration_s=opt.duration_s, record=opt.record),
             say, log=self.log, should_stop=should_stop, clock=self.clock)

@@ -1,5 +1,6 @@
-"""Before flying: every vehicle answers, is an autopilot we know, streams what the bridge needs, shares one EKF
-origin, serves the fence and the PA, and flies the limits the policy was trained with."""
+"""Before flying: every vehicle answers, is an autopilot we know, reports its EKF origin (or its GPS position) so
+it can be placed in the battlefield frame, streams what the bridge needs, serves the fence and the PA, and flies
+the limits the policy was trained with."""
 
 from __future__ import annotations
 
@@ -8,8 +9,10 @@ import math
 from bridge.autopilot import Autopilot, identify
 from bridge.errors import BridgeError, SpecMismatch, UnknownAutopilot, VehicleNotAnswering
 from bridge.mission import Field, download, field_from_items
+from bridge.placement import Source, place_vehicles
 from bridge.swarm_link import SwarmLink
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
+from sim import frames
 from sim.config import ScenarioConfig
 
 STREAMS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
@@ -50,14 +53,16 @@ def identify_all(link: SwarmLink) -> None:
 
 def request_streams(link: SwarmLink, period_s: float) -> dict[str, bool]:
     """SET_MESSAGE_INTERVAL for each stream on every vehicle (ArduPilot also gets REQUEST_DATA_STREAM where the
-    interval is refused). Returns which optional streams every vehicle accepted."""
+    interval is refused); GLOBAL_POSITION_INT too from a vehicle placed by it (`bridge.placement`). Returns which
+    optional streams every vehicle accepted."""
     interval_us = int(round(period_s * 1e6))
-    calls = [(v, M.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us)) for v in link.vehicles for msg_id in STREAMS]
+    calls = [(v, M.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us)) for v in link.vehicles
+             for msg_id in STREAMS + _position_stream(v)]
     results = link.command_all(calls)
     ok = {(c[0].slot, c[2][0]): r == M.MAV_RESULT_ACCEPTED for c, r in zip(calls, results)}
     rate_hz = max(1, int(round(1.0 / period_s)))
     for v in link.vehicles:
-        if all(ok[(v.slot, m)] for m in REQUIRED_STREAMS):
+        if all(ok[(v.slot, m)] for m in REQUIRED_STREAMS + _position_stream(v)):
             continue
         if v.autopilot is not Autopilot.ARDUPILOT:
             raise BridgeError(f"{v.name}: refused to stream LOCAL_POSITION_NED / ATTITUDE (SET_MESSAGE_INTERVAL)")
@@ -67,24 +72,37 @@ def request_streams(link: SwarmLink, period_s: float) -> dict[str, bool]:
             "enemy_local": all(ok[(v.slot, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D)] for v in link.vehicles)}
 
 
-def fetch_origin(link: SwarmLink, timeout_s: float = 1.5) -> tuple[float, float]:
-    """The EKF origin (GPS_GLOBAL_ORIGIN) every vehicle reports: the world's ENU origin (deg, deg)."""
+def _position_stream(v) -> tuple[int, ...]:
+    placed_globally = v.placement is not None and v.placement.source is Source.GLOBAL_POSITION
+    return (M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT,) if placed_globally else ()
+
+
+def fetch_origins(link: SwarmLink, timeout_s: float = 1.5) -> list[tuple[float, float] | None]:
+    """The EKF origin (GPS_GLOBAL_ORIGIN, lat/lon deg) each vehicle reports, in link order; None for a vehicle that
+    gives none within timeout_s."""
     for v in link.vehicles:
         link.send(v, M.MAVLink_command_long_message(v.sysid, AUTOPILOT_COMPID, M.MAV_CMD_REQUEST_MESSAGE, 0,
                                                     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, 0, 0, 0, 0, 0, 0))
     has = lambda v: any(m.get_type() == "GPS_GLOBAL_ORIGIN" for m in v.replies)  # noqa: E731
     link.wait(lambda: all(has(v) for v in link.vehicles), timeout_s)
-    origins = {}
+    origins: list[tuple[float, float] | None] = []
     for v in link.vehicles:
         msg = link.take_reply(v, lambda m: m.get_type() == "GPS_GLOBAL_ORIGIN")
-        if msg is None:
-            raise BridgeError(f"{v.name}: no GPS_GLOBAL_ORIGIN; the bridge needs the EKF origin (the battlefield's "
-                              f"south-west corner) to place the fence, the PA and the enemy")
-        origins[v.sysid] = (msg.latitude / 1e7, msg.longitude / 1e7)
-    first = next(iter(origins.values()))
-    if any(abs(o[0] - first[0]) > 1e-7 or abs(o[1] - first[1]) > 1e-7 for o in origins.values()):
-        raise BridgeError(f"the vehicles do not share one EKF origin: {origins}")
-    return first
+        origins.append(None if msg is None else (msg.latitude / 1e7, msg.longitude / 1e7))
+    return origins
+
+
+def place(link: SwarmLink, cfg: ScenarioConfig, battlefield_deg: tuple[float, float] | None = None,
+          timeout_s: float = 1.5) -> tuple[float, float]:
+    """Place every vehicle in the battlefield frame (`bridge.placement`): sets each vehicle's and the enemy track's
+    placements; returns the battlefield's south-west corner (lat, lon deg)."""
+    origins = fetch_origins(link, timeout_s)
+    corner, placements = place_vehicles(origins, [v.name for v in link.vehicles],
+                                        frames.wire_grid_m(cfg.width_m, cfg.height_m), battlefield_deg)
+    for v, placement in zip(link.vehicles, placements):
+        v.placement = placement
+        link.enemy.placements[v.sysid] = placement
+    return corner
 
 
 def read_params(link: SwarmLink, names: list[str], timeout_s: float = 0.5) -> dict[int, dict[str, float]]:

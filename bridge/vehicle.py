@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass
 
 from bridge.autopilot import Autopilot
+from bridge.placement import Placement, Source
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
 
 REPLY_TYPES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "PARAM_VALUE",
@@ -56,6 +57,9 @@ class VehicleState:
         self.landed_state = M.MAV_LANDED_STATE_UNDEFINED
         self.landed_time_ms = -1
         self.lpn = None                   # latest LOCAL_POSITION_NED
+        self.gpi = None                   # latest GLOBAL_POSITION_INT (the position of a vehicle without origin)
+        self.placement: Placement | None = None   # how its position enters the battlefield frame (set in setup;
+                                                  # None: LOCAL_POSITION_NED as it is)
         self.att = None                   # latest ATTITUDE
         self.link_time_ms = -1
         self.replies: collections.deque = collections.deque(maxlen=512)
@@ -86,17 +90,32 @@ class VehicleState:
             return "?"
         return self.autopilot.mode_name(self.custom_mode)
 
+    @property
+    def _from_global(self) -> bool:
+        return self.placement is not None and self.placement.source is Source.GLOBAL_POSITION
+
+    def _position_msg(self):
+        return self.gpi if self._from_global else self.lpn
+
     def sample(self) -> Sample | None:
-        if self.lpn is None or self.att is None:
+        """The latest state in the battlefield frame (NED), placed as `placement` says."""
+        pos, att = self._position_msg(), self.att
+        if pos is None or att is None:
             return None
-        return Sample(int(self.lpn.time_boot_ms), (float(self.lpn.x), float(self.lpn.y)),
-                      (float(self.lpn.vx), float(self.lpn.vy)), float(self.att.yaw))
+        if self._from_global:
+            return Sample(int(pos.time_boot_ms), self.placement.global_to_battlefield_ned(pos.lat, pos.lon),
+                          (pos.vx / 100.0, pos.vy / 100.0), float(att.yaw))
+        north, east = float(pos.x), float(pos.y)
+        if self.placement is not None:
+            north, east = self.placement.local_to_battlefield_ned(north, east)
+        return Sample(int(pos.time_boot_ms), (north, east), (float(pos.vx), float(pos.vy)), float(att.yaw))
 
     def sample_time_ms(self) -> int | None:
         """The instant of a complete sample (position and attitude of the same time), else None."""
-        if self.lpn is None or self.att is None or self.lpn.time_boot_ms != self.att.time_boot_ms:
+        pos = self._position_msg()
+        if pos is None or self.att is None or pos.time_boot_ms != self.att.time_boot_ms:
             return None
-        return int(self.lpn.time_boot_ms)
+        return int(pos.time_boot_ms)
 
     def handle(self, msg, wall_s: float) -> list[tuple[str, str]]:
         """Update from one message; returns link events [(kind, detail)] it caused."""
@@ -118,6 +137,9 @@ class VehicleState:
             return [("other", f"refused {kind} with a non-finite field")] if self.refused == 1 else []
         if kind == "LOCAL_POSITION_NED":
             self.lpn = msg
+            self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))
+        elif kind == "GLOBAL_POSITION_INT":
+            self.gpi = msg
             self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))
         elif kind == "ATTITUDE":
             self.att = msg

@@ -71,3 +71,24 @@ def geodetic_to_enu(lat_deg, lon_deg, home_lat_deg: float, home_lon_deg: float):
     east = (np.radians(np.asarray(lon_deg, dtype=np.float64) - home_lon_deg)
             * EARTH_RADIUS_M * math.cos(math.radians(home_lat_deg)))
     return np.stack([east, north], axis=-1)
+
+
+
+def wire_grid_m(width_m: float, height_m: float) -> float:
+    """The power-of-two grid (m) positions are put on before they go out as float32 (LOCAL_POSITION_NED): every
+    multiple of it within 4 x the battlefield's larger side is exact in float32, so a position and its copy in a
+    frame whose origin is on the same grid (a vehicle's own EKF origin) carry the same value. 2^-13 m (0.12 mm) for
+    the 500 m battlefield."""
+    return 2.0 ** (math.ceil(math.log2(4.0 * max(width_m, height_m))) - 24)
+
+
+def snap_to_grid(x, grid_m: float):
+    """x (m) rounded to the nearest multiple of grid_m (half to even)."""
+    return np.round(np.asarray(x, dtype=np.float64) / grid_m) * grid_m
+
+
+def origin_offset_enu(origin_deg: tuple[float, float], corner_deg: tuple[float, float], grid_m: float):
+    """[2] ENU position (m, on the wire grid) of a vehicle's EKF origin in the battlefield frame whose south-west
+    corner is corner_deg. A vehicle's local frame is the battlefield frame moved there: local = world - offset
+    (the curvature between the two is left out: < 0.1 m for origins within 500 m of each other)."""
+    return snap_to_grid(geodetic_to_enu(origin_deg[0], origin_deg[1], *corner_deg), grid_m)

@@ -275,3 +275,16 @@ class SwarmParser(argparse.ArgumentParser):
     def __init__(self, *args, formatter_class=DefaultsOnceFormatter, **kwargs):
         super().__init__(*args, formatter_class=formatter_class, **kwargs)
         self.set_defaults(command_parser=self)
+
+
+def lat_lon(text: str) -> tuple[float, float]:
+    """A type: LAT,LON in degrees (LAT in [-90, 90], LON in [-180, 180])."""
+    try:
+        parts = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 2 or not all(math.isfinite(x) for x in parts) or not (-90 <= parts[0] <= 90
+                                                                           and -180 <= parts[1] <= 180):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON with LAT in [-90, 90] and LON in [-180, 180] "
+                                         f"degrees")
+    return parts

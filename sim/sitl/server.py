@@ -24,6 +24,7 @@ import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.scenario import sample_worlds
+from sim.sitl.air import Air, AirOptions
 from sim.sitl.clock import LockstepClock, RealTimeClock
 from sim.sitl.episode import Episode, Policy
 from sim.sitl.fence import fence_items, rally_items
@@ -71,6 +72,9 @@ class SitlOptions:
     enemy_icao: int = 0xC0FFEE
     signing_key: bytes | None = None   # 32-byte MAVLink 2 signing secret: sign all output, accept only signed input
     insecure_bind: bool = False        # allow a non-loopback host without a signing key
+    per_vehicle_origin: bool = False   # each vehicle's EKF origin is its own first start point, as on a real
+                                       # autopilot (False: all share the battlefield's south-west corner)
+    air: AirOptions = field(default_factory=AirOptions)   # latency, noise, wind, loss (sim.sitl.air; off)
 
 
 def is_loopback(host: str) -> bool:
@@ -126,6 +130,7 @@ class Sitl:
         self._last_hb_us = 0
         self._episode_reset_us = 0
         self._opened = False
+        self.air: Air | None = None
 
     def _sample_world(self, k: int) -> World:
         rng = np.random.default_rng(self.options.seed + k)
@@ -135,14 +140,17 @@ class Sitl:
     def open(self) -> list[dict]:
         """Bind every endpoint and load the first episode; returns the endpoints."""
         opt = self.options
-        setup = VehicleSetup(self.cfg, opt.flavor, opt.origin, opt.alt_m, int(time.time() * 1e6), opt.enemy_icao)
+        setup = VehicleSetup(self.cfg, opt.flavor, opt.origin, opt.alt_m, int(time.time() * 1e6), opt.enemy_icao,
+                             opt.per_vehicle_origin)
         self._wake_r.setblocking(False)
         self.selector.register(self._wake_r, selectors.EVENT_READ, ("wake", None, None))
         first = self.world_factory(0)
         slots = [int(i) for i in np.flatnonzero(first.present[0, :-1])]
+        self.air = Air(opt.air, slots) if opt.air.active else None
         try:
             for i in slots:
                 vehicle = Vehicle(i, i + 1, setup)
+                vehicle.air = self.air
                 self.vehicles.append(vehicle)
                 if opt.signing_key is not None:
                     self._signing[vehicle.sysid] = VehicleSigning(opt.signing_key)
@@ -209,6 +217,7 @@ class Sitl:
         enemy = self._kin(world, -1)
         for v in self.vehicles:
             v.reset(self._kin(world, v.index))
+            v.fix_ekf_origin()
             v.enemy = enemy
             v.missions.load(fence, rally)
             for name, value in episode_values(self.options.flavor, self.cfg, v.home_enu_m, len(fence), len(rally),
@@ -217,6 +226,24 @@ class Sitl:
         with self._lock:
             self.episode = episode
         self._episode_reset_us = self.clock.tick_us
+        if self.air is not None:
+            self.air.reset()
+            self._record_air(self.clock.tick_us)
+
+    def _record_air(self, t_us: int) -> None:
+        """The air model's view of every UAV at t_us (after a tick): what telemetry will show, latency_s later."""
+        ep = self.episode
+        for v in self.vehicles:
+            k = v.kin
+            self.air.record(v.index, t_us, k.pos_enu_m, k.speed_m_s, k.heading_enu_rad, k.heading_rate_enu_rad_s,
+                            v.in_air)
+        e = self._kin(ep.world, -1, ep.heading_rate(ep.world.evader) if ep.started else 0.0)
+        self.air.record(-1, t_us, e.pos_enu_m, e.speed_m_s, e.heading_enu_rad, e.heading_rate_enu_rad_s, True)
+
+    def _blow(self, slots: list[int]) -> None:
+        """The wind pushes UAVs `slots` over one step."""
+        if self.air is not None and self.air.options.windy:
+            self.episode.drift(slots, self.air.wind_m_s() * self.cfg.dt_s)
 
     @staticmethod
     def _kin(world: World, slot: int, rate: float = 0.0) -> Kinematics:
@@ -254,6 +281,7 @@ class Sitl:
         if not flying:
             return
         ep.fly_before_start({v.index: v.action(now_us) for v in flying})
+        self._blow([v.index for v in flying])
         for v in flying:
             v.kin = self._kin(ep.world, v.index, ep.heading_rate(v.index))
 
@@ -266,6 +294,8 @@ class Sitl:
         flying = {v.index for v in self.vehicles if v.in_air}
         actions = {v.index: v.action(now_us) for v in self.vehicles if v.in_air}
         result = ep.step(actions, flying)
+        if ep.outcome is Outcome.RUNNING:
+            self._blow(sorted(flying) + ([ep.world.evader] if ep.world.alive[0, -1] else []))
         world = ep.world
         enemy = self._kin(world, -1, ep.heading_rate(world.evader))
         for v in self.vehicles:
@@ -312,6 +342,9 @@ class Sitl:
             # tick instead, and its first step is the game's (as before a vehicle could fly alone).
             self._fly_before_start(now_us)
         self.clock.advance(wall, ready is not False)
+        if self.air is not None and self.episode is ep:
+            self.air.advance(self.cfg.dt_s)
+            self._record_air(self.clock.tick_us)
         if not self._stop.is_set():
             ep = self.episode
             if not ep.started:
@@ -352,6 +385,10 @@ class Sitl:
                     self._tick(wall, ready)
                 now_us = self.clock.now_us(wall)
                 self._heartbeats(wall, now_us)
+                if self.air is not None:
+                    enemy = self.air.report(-1, now_us)
+                    for v in self.vehicles:
+                        v.reported, v.reported_enemy = self.air.report(v.index, now_us), enemy
                 for v in self.vehicles:
                     v.emit_due(now_us)
                 self._flush()

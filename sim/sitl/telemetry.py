@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 from sim import frames
+from sim.sitl.geo import DEG_E7
 from sim.sitl.modes import base_mode_of, custom_mode_of
 from sim.sitl.wire import mavlink
 
@@ -36,14 +37,36 @@ def _cdeg(yaw_ned_rad: float) -> int:
 
 
 def motion_ned(v) -> tuple[float, float, float, float]:
-    """(v_north, v_east m/s, yaw rad NED, yaw rate rad/s NED) of a vehicle (zero velocity on the ground)."""
-    k = v.kin
-    speed = k.speed_m_s if v.in_air else 0.0
-    vel_enu = frames.velocity_enu(speed, k.heading_enu_rad)
+    """(v_north, v_east m/s, yaw rad NED, yaw rate rad/s NED) of a vehicle (zero velocity on the ground); what the
+    air model reports where the SITL has one (`sim.sitl.air`: latency, noise, wind)."""
+    r = v.reported
+    if r is not None:
+        vel_enu, heading, rate_enu = (r.vel_enu_m_s if v.in_air else (0.0, 0.0)), r.heading_enu_rad, \
+            r.heading_rate_enu_rad_s
+    else:
+        k = v.kin
+        speed = k.speed_m_s if v.in_air else 0.0
+        vel_enu, heading, rate_enu = frames.velocity_enu(speed, k.heading_enu_rad), k.heading_enu_rad, \
+            k.heading_rate_enu_rad_s
     vel_ned = frames.enu_to_ned(vel_enu)
-    yaw = float(frames.heading_enu_to_yaw_ned(k.heading_enu_rad))
-    rate = float(frames.rate_enu_to_ned(k.heading_rate_enu_rad_s)) if v.in_air else 0.0
+    yaw = float(frames.heading_enu_to_yaw_ned(heading))
+    rate = float(frames.rate_enu_to_ned(rate_enu)) if v.in_air else 0.0
     return float(vel_ned[0]), float(vel_ned[1]), yaw, rate
+
+
+def position_enu(v):
+    """The vehicle's position as telemetry shows it (ENU m)."""
+    return v.reported.pos_enu_m if v.reported is not None else v.kin.pos_enu_m
+
+
+def enemy_track(v) -> tuple[tuple[float, float], float, float]:
+    """(position ENU m, ground speed m/s, course rad ENU) of the enemy as telemetry shows it."""
+    r = v.reported_enemy
+    if r is None:
+        e = v.enemy
+        return e.pos_enu_m, e.speed_m_s, e.heading_enu_rad
+    course = math.atan2(r.vel_enu_m_s[1], r.vel_enu_m_s[0]) if r.speed_m_s > 0 else r.heading_enu_rad
+    return r.pos_enu_m, r.speed_m_s, course
 
 
 def altitude_m(v) -> float:
@@ -61,7 +84,7 @@ def heartbeat(v):
 
 
 def global_position_int(v, now_us: int):
-    lat, lon = v.origin.to_deg_e7(v.kin.pos_enu_m)
+    lat, lon = v.origin.to_deg_e7(position_enu(v))
     vn, ve, yaw, _ = motion_ned(v)
     alt = altitude_m(v)
     return M.MAVLink_global_position_int_message(
@@ -70,9 +93,10 @@ def global_position_int(v, now_us: int):
 
 
 def local_position_ned(v, now_us: int):
-    north, east = frames.enu_to_ned(v.kin.pos_enu_m)
+    """Position around the vehicle's EKF origin (`Vehicle.local_ned`); velocity is the world's (m/s NED)."""
+    north, east = v.local_ned(position_enu(v))
     vn, ve, _, _ = motion_ned(v)
-    return M.MAVLink_local_position_ned_message(_ms(now_us), float(north), float(east), -altitude_m(v), vn, ve, 0.0)
+    return M.MAVLink_local_position_ned_message(_ms(now_us), north, east, -altitude_m(v), vn, ve, 0.0)
 
 
 def attitude(v, now_us: int):
@@ -92,7 +116,7 @@ def sys_status(v, now_us: int):
 
 
 def gps_raw_int(v, now_us: int):
-    lat, lon = v.origin.to_deg_e7(v.kin.pos_enu_m)
+    lat, lon = v.origin.to_deg_e7(position_enu(v))
     vn, ve, _, _ = motion_ned(v)
     cog = _cdeg(math.atan2(ve, vn)) if math.hypot(vn, ve) > 0 else 65535
     return M.MAVLink_gps_raw_int_message(
@@ -111,13 +135,16 @@ def system_time(v, now_us: int):
 
 def home_position(v, now_us: int):
     lat, lon = v.origin.to_deg_e7(v.home_enu_m)
-    north, east = frames.enu_to_ned(v.home_enu_m)
-    return M.MAVLink_home_position_message(lat, lon, int(round(v.origin.alt_msl_m * 1000)), float(north),
-                                           float(east), 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, now_us)
+    north, east = v.local_ned(v.home_enu_m)
+    return M.MAVLink_home_position_message(lat, lon, int(round(v.origin.alt_msl_m * 1000)), north, east, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, now_us)
 
 
 def gps_global_origin(v, now_us: int):
-    lat, lon = v.origin.to_deg_e7((0.0, 0.0))
+    """The EKF origin: the world's south-west corner, or the vehicle's own (`--per-vehicle-origin`)."""
+    if v.ekf_origin_deg is not None:
+        lat, lon = (int(round(x * DEG_E7)) for x in v.ekf_origin_deg)
+    else:
+        lat, lon = v.origin.to_deg_e7((0.0, 0.0))
     return M.MAVLink_gps_global_origin_message(lat, lon, int(round(v.origin.alt_msl_m * 1000)), now_us)
 
 
@@ -129,23 +156,23 @@ def autopilot_version(v, now_us: int):
 
 def adsb_vehicle(v, now_us: int):
     """The enemy's track (same for every vehicle), from `v.enemy` (a Kinematics) and `v.enemy_icao`."""
-    e = v.enemy
-    lat, lon = v.origin.to_deg_e7(e.pos_enu_m)
-    yaw = float(frames.heading_enu_to_yaw_ned(e.heading_enu_rad))
+    pos, speed, course = enemy_track(v)
+    lat, lon = v.origin.to_deg_e7(pos)
+    yaw = float(frames.heading_enu_to_yaw_ned(course))
     alt = v.origin.alt_msl_m + v.alt_m
     return M.MAVLink_adsb_vehicle_message(
         v.enemy_icao, lat, lon, M.ADSB_ALTITUDE_TYPE_GEOMETRIC, int(round(alt * 1000)), _cdeg(yaw),
-        int(round(e.speed_m_s * 100)), 0, b"ENEMY", M.ADSB_EMITTER_TYPE_UAV, 0, ADSB_FLAGS, 0)
+        int(round(speed * 100)), 0, b"ENEMY", M.ADSB_EMITTER_TYPE_UAV, 0, ADSB_FLAGS, 0)
 
 
 def enemy_local_position(v, now_us: int):
     """The enemy's track in float local NED (m), as OBSTACLE_DISTANCE_3D (obstacle_id = the low 16 bits of its
     ICAO address): ADSB_VEHICLE's 1e-7 deg integers are about 1 cm coarse, too coarse for the bridge's parity with
     the in-process env. Only on request (SET_MESSAGE_INTERVAL / REQUEST_MESSAGE)."""
-    north, east = frames.enu_to_ned(v.enemy.pos_enu_m)
+    north, east = v.local_ned(enemy_track(v)[0])
     return M.MAVLink_obstacle_distance_3d_message(
         _ms(now_us), M.MAV_DISTANCE_SENSOR_RADAR, M.MAV_FRAME_LOCAL_NED, v.enemy_icao & 0xFFFF,
-        float(north), float(east), -(v.alt_m), 0.0, 10_000.0)
+        north, east, -(v.alt_m), 0.0, 10_000.0)
 
 
 BUILDERS = {

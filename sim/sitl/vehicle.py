@@ -10,6 +10,9 @@ from __future__ import annotations
 import collections
 from dataclasses import dataclass
 
+import numpy as np
+
+from sim import frames
 from sim.config import ScenarioConfig
 from sim.sitl import commands, setpoints, telemetry
 from sim.sitl.fence import MissionStore
@@ -46,6 +49,7 @@ class VehicleSetup:
     alt_m: float
     unix_start_us: int
     enemy_icao: int
+    per_vehicle_origin: bool = False   # each vehicle's EKF origin is its own first start point (real autopilots)
 
 
 class Vehicle:
@@ -65,6 +69,14 @@ class Vehicle:
         self.silenced = False                  # a test fault: no output, input dropped (a dead radio)
         self.kin = Kinematics((0.0, 0.0), 0.0, 0.0)
         self.enemy = Kinematics((0.0, 0.0), 0.0, 0.0)
+        # The EKF origin (lat, lon deg, on the 1e-7 deg grid GPS_GLOBAL_ORIGIN carries): None is the world's own
+        # origin (the battlefield's south-west corner); with per_vehicle_origin, this vehicle's first start point.
+        self.ekf_origin_deg: tuple[float, float] | None = None
+        self.wire_grid_m = frames.wire_grid_m(self.cfg.width_m, self.cfg.height_m)
+        self.air = None                         # the SITL's `sim.sitl.air.Air` when it models an imperfect world
+        self.reported = None                    # air.Reported: what telemetry shows of it now (None: its state)
+        self.reported_enemy = None              # the same of the enemy
+        self.ekf_offset_enu_m = np.zeros(2)     # the EKF origin in the world frame (on the wire grid)
         self.reset(self.kin)
 
     # -- episode life -----------------------------------------------------------------------------
@@ -84,6 +96,23 @@ class Vehicle:
         self.sp_stream_start_us = -1           # PX4 OFFBOARD readiness
         for link in self.links:
             link.streams.set_default(M.MAVLINK_MSG_ID_ADSB_VEHICLE, self._adsb_interval_us())
+
+    def fix_ekf_origin(self) -> None:
+        """With per_vehicle_origin, set the EKF origin at the current start point, once (as a real autopilot
+        does at its first GPS fix; later episodes start elsewhere and keep it)."""
+        if self.setup.per_vehicle_origin and self.ekf_origin_deg is None:
+            lat_e7, lon_e7 = self.origin.to_deg_e7(self.home_enu_m)
+            self.ekf_origin_deg = (lat_e7 / 1e7, lon_e7 / 1e7)
+            self.ekf_offset_enu_m = frames.origin_offset_enu(self.ekf_origin_deg, (self.origin.lat_deg,
+                                                                                   self.origin.lon_deg),
+                                                             self.wire_grid_m)
+
+    def local_ned(self, pos_enu_m) -> tuple[float, float]:
+        """(north, east) m of a world ENU position in this vehicle's local frame (around its EKF origin), on the
+        wire grid (`sim.frames.wire_grid_m`), so float32 carries it exactly whatever the origin."""
+        local = frames.snap_to_grid(pos_enu_m, self.wire_grid_m) - self.ekf_offset_enu_m
+        north, east = frames.enu_to_ned(local)
+        return float(north), float(east)
 
     def mark_lost(self, reason: str) -> None:
         if not self.lost:
@@ -152,6 +181,8 @@ class Vehicle:
             return
         name = msg.get_type()
         handler = _HANDLERS.get(name)
+        if handler is Vehicle._on_setpoint and self.air is not None and self.air.setpoint_lost():
+            return                              # a lost setpoint (an imperfect link, `sim.sitl.air`)
         if handler is None:
             self.counters["ignored_" + name.lower()] += 1
             return
@@ -269,6 +300,8 @@ class Vehicle:
 
     def add_link(self, link: Link, stream_all_hz: float = 0.0) -> None:
         link.streams.set_default(M.MAVLINK_MSG_ID_ADSB_VEHICLE, self._adsb_interval_us())
+        if self.air is not None:
+            link.streams.min_interval_us = int(round(self.air.options.telemetry_period_s * 1e6))
         if stream_all_hz > 0:
             for msg_id in group_messages(M.MAV_DATA_STREAM_ALL):
                 link.streams.set_rate_hz(msg_id, stream_all_hz)
@@ -302,7 +335,8 @@ class Vehicle:
                 msg = built.get(msg_id)
                 if msg is None:
                     msg = built[msg_id] = self.build(msg_id, now_us)
-                link.send(msg)
+                for _ in range(1 if self.air is None else self.air.copies()):
+                    link.send(msg)
 
     def statustext(self, severity: int, text: str) -> None:
         if self.silenced:

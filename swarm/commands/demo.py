@@ -24,6 +24,9 @@ def register(subparsers) -> None:
                    help="scripted | hunting | pretrained | PATH.pt | module:function (default: shipped, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy: scripted | PATH.pt | module:function, each optionally with +safety (the safety layer of policies.safety)")
     p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity", help="setpoint mode")
+    p.add_argument("--per-vehicle-origin", action="store_true",
+                   help="each vehicle's EKF origin is its own start point, as on a real autopilot; the bridge "
+                        "places each from its own origin (the same episode as without it)")
     add_scenario_args(p)
     add_log_args(p)
     p.set_defaults(func=run)
@@ -53,11 +56,15 @@ def run(args: argparse.Namespace) -> int:
                                checkpoint=checkpoint_of(spec), default_rrd=True)
     world_factory = lambda k: episode_worlds(cfg, args.seed, k, 1, args.n_pursuers)  # noqa: E731
     wall0 = time.time()
-    sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory)
+    sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory,
+                      per_vehicle_origin=args.per_vehicle_origin)
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
+    corner = sitl.sitl.options.origin
+    battlefield = (corner.lat_deg, corner.lon_deg) if args.per_vehicle_origin else None
     print(f"swarm demo: SITL serving {len(urls)} pursuer(s) as ArduPilot vehicles (lockstep), seed {args.seed}; "
           f"bridge flying pursuers={spec}{_shipped_name(spec)} with {args.mode} setpoints")
-    bridge_options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True)
+    bridge_options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=True, sync=True,
+                                   battlefield_origin_deg=battlefield)
     status = "failed"
     try:
         report = fly_bridge(cfg, pursuers, bridge_options, log, should_stop=lambda: sitl.over,

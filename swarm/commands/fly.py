@@ -40,6 +40,9 @@ def register(subparsers) -> None:
                    help="stop (and hold) after S seconds of flight (default: until the episode ends)")
     p.add_argument("--connect-timeout", type=options.positive_seconds, default=10.0, metavar="S",
                    help="seconds to wait for each vehicle's HEARTBEAT")
+    p.add_argument("--battlefield-origin", type=options.lat_lon, metavar="LAT,LON",
+                   help="the battlefield's south-west corner (deg, deg), where the vehicles do not share one EKF "
+                        "origin (each is then placed from its own; default: their shared origin)")
     p.add_argument("--alt", type=options.number(0, ALT_MAX_M, lo_open=True), default=30.0, metavar="M",
                    help="takeoff altitude above home (ArduPilot)")
     g = p.add_argument_group("with --sitl")
@@ -71,7 +74,7 @@ class SitlRun:
 
 
 def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, px4: bool = False,
-               world_factory=None, signing_key: bytes | None = None) -> SitlRun:
+               world_factory=None, signing_key: bytes | None = None, per_vehicle_origin: bool = False) -> SitlRun:
     from sim.sitl.modes import Flavor
     from sim.sitl.server import Sitl, SitlError, SitlOptions
     from swarm.common import sitl_origin
@@ -79,7 +82,7 @@ def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, p
 
     options = SitlOptions(n_pursuers=n_pursuers or 3, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
                           if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT,
-                          signing_key=signing_key, origin=sitl_origin(cfg))
+                          signing_key=signing_key, origin=sitl_origin(cfg), per_vehicle_origin=per_vehicle_origin)
     run = SitlRun(None, None)
 
     def ended(episode) -> None:
@@ -165,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
         raise
     bridge_options = BridgeOptions(urls, mode=SetpointMode(args.mode), arm=args.arm, sync=args.lockstep,
                                    signing_key=key, rate_hz=args.rate, connect_timeout_s=args.connect_timeout,
-                                   alt_m=args.alt, duration_s=args.duration)
+                                   alt_m=args.alt, duration_s=args.duration,
+                                   battlefield_origin_deg=args.battlefield_origin)
     status = "failed"
     try:
         report = fly_bridge(cfg, policy, bridge_options, log, should_stop=(lambda: sitl.over) if sitl else None)

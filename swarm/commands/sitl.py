@@ -54,8 +54,13 @@ def register(subparsers) -> None:
     p.add_argument("--home", metavar="LAT,LON[,ALT]", type=geodetic_home,
                    help="geodetic origin of the world's south-west corner (deg, deg, m AMSL) (default: the "
                         "scenario's layout.home, else -35.363261,149.165230,584)")
+    p.add_argument("--per-vehicle-origin", action="store_true",
+                   help="each vehicle's EKF origin (GPS_GLOBAL_ORIGIN, LOCAL_POSITION_NED) is its own first start "
+                        "point, as on a real autopilot (default: all share the battlefield's south-west corner)")
+    from swarm.air_args import add_air_args
     from swarm.common import add_log_args
     from swarm.signing import add_signing_args
+    add_air_args(p)
     add_signing_args(p)
     add_log_args(p)
     p.set_defaults(func=run)
@@ -98,6 +103,7 @@ def options_from_args(args: argparse.Namespace, cfg=None):
     from sim.sitl.modes import Flavor
     from sim.sitl.server import SitlOptions, is_loopback
     from swarm.cli import UserError
+    from swarm.air_args import air_from_args
     from swarm.common import sitl_origin
     from swarm.signing import key_from_args
 
@@ -121,7 +127,7 @@ def options_from_args(args: argparse.Namespace, cfg=None):
         flavor=Flavor.PX4 if args.px4 else Flavor.ARDUPILOT,
         origin=Origin(*args.home) if args.home else sitl_origin(cfg) if cfg is not None else Origin(),
         signing_key=key,
-        insecure_bind=insecure)
+        insecure_bind=insecure, per_vehicle_origin=args.per_vehicle_origin, air=air_from_args(args))
 
 
 def run(args: argparse.Namespace) -> int:

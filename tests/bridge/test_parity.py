@@ -1,6 +1,7 @@
 """Parity: a policy flown through MAVLink (lockstep SITL, real sockets, pymavlink framing) follows the in-process
 env's trajectory within 1e-3 m at every step of a whole episode, with the same outcome; as ArduPilot copters and
-as PX4 vehicles (setpoints streamed first, then OFFBOARD)."""
+as PX4 vehicles (setpoints streamed first, then OFFBOARD); with the battlefield's corner as every vehicle's EKF
+origin and with each vehicle's own (`--per-vehicle-origin`), where the flight is bit for bit the same."""
 
 from __future__ import annotations
 
@@ -36,13 +37,33 @@ def test_px4_flight_equals_the_env(serve, cfg, n, mode):
     fly_and_compare(serve, cfg, n, mode, Flavor.PX4)
 
 
-def fly_and_compare(serve, cfg, n: int, mode: str, flavor: Flavor) -> None:
+@pytest.mark.parametrize("flavor", [Flavor.ARDUPILOT, Flavor.PX4])
+def test_per_vehicle_origins_fly_the_same_flight_bit_for_bit(serve, cfg, flavor):
+    """Each vehicle reports its own EKF origin (its start point) and local positions around it; the bridge places
+    each from its own origin and flies exactly the flight it flies when all share the battlefield's corner."""
+    shared = fly_and_compare(serve, cfg, 4, "velocity", flavor)
+    own = fly_and_compare(serve, cfg, 4, "velocity", flavor, per_vehicle_origin=True)
+    assert len(own.records) == len(shared.records)
+    for a, b in zip(shared.records, own.records):
+        assert a.step == b.step and (a.alive == b.alive).all()
+        np.testing.assert_array_equal(a.pos_enu_m, b.pos_enu_m)
+        np.testing.assert_array_equal(a.enemy_enu_m, b.enemy_enu_m)
+
+
+def fly_and_compare(serve, cfg, n: int, mode: str, flavor: Flavor, per_vehicle_origin: bool = False):
     seed = 11 + n
-    sitl = serve(weaving_enemy, n_pursuers=n, seed=seed, lockstep=True, speedup=50, episodes=1, flavor=flavor)
+    sitl = serve(weaving_enemy, n_pursuers=n, seed=seed, lockstep=True, speedup=50, episodes=1, flavor=flavor,
+                 per_vehicle_origin=per_vehicle_origin)
     ref_pos, ref_alive, ref_outcome = reference(sitl.world_factory(0), cfg, to_slots)
+    corner = sitl.options.origin
+    said: list[str] = []
     bridge = Bridge(cfg, to_slots, BridgeOptions([e["tcp"] for e in sitl.endpoints], mode=SetpointMode(mode),
-                                                 arm=True, sync=True, record=True), say=lambda s: None)
+                                                 arm=True, sync=True, record=True,
+                                                 battlefield_origin_deg=(corner.lat_deg, corner.lon_deg)
+                                                 if per_vehicle_origin else None), say=said.append)
     report = bridge.fly(should_stop=lambda: bool(sitl.episodes_done)).control
+    placed = [line for line in said if "own EKF origin" in line]
+    assert len(placed) == (n if per_vehicle_origin else 0), said
     (_, outcome, steps), = sitl.episodes_done
     assert outcome == ref_outcome and steps == len(ref_pos) - 1
     assert sitl.stats()["lockstep_timeouts"] == 0
@@ -56,3 +77,4 @@ def fly_and_compare(serve, cfg, n: int, mode: str, flavor: Flavor) -> None:
         enemy_err = np.abs(r.enemy_enu_m - ref_pos[r.step, -1]).max()
         worst = max(worst, err, enemy_err)
     assert worst < 1e-3, f"largest position difference {worst:.2e} m"
+    return report
