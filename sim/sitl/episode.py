@@ -92,6 +92,17 @@ class Episode:
         self.trajectory.append(new.pos_m[0].copy())
         return result
 
+    def drift(self, slots: list[int], displacement_m) -> None:
+        """Move UAVs `slots` by displacement_m ([2] ENU m; the wind's push over a step, `sim.sitl.air`). The events
+        of the step are already decided; the next step sees the new positions."""
+        if not slots:
+            return
+        pos = self.world.pos_m.copy()
+        pos[0, slots] += np.asarray(displacement_m, dtype=np.float64)
+        self.world = self.world.replace(pos_m=pos)
+        if self.started:
+            self.trajectory[-1] = pos[0].copy()
+
     def heading_rate(self, slot: int) -> float:
         """Heading rate applied in the last step (rad/s ENU)."""
         prev = getattr(self, "previous", None)

@@ -40,6 +40,7 @@ class StreamTable:
         self._override_us: dict[int, int] = {}  # -1 is off
         self._next_due_us: dict[int, int] = {}
         self.missed = 0                          # deadlines passed over without a send
+        self.min_interval_us = 0                 # > 0: no stream faster than this (a slow telemetry link)
         self._ids: list[int] = []
 
     def _refresh_ids(self) -> None:
@@ -48,7 +49,7 @@ class StreamTable:
     def interval_us(self, msg_id: int) -> int:
         """Current interval, or -1 when the message is not streamed."""
         value = self._override_us.get(msg_id, self._default_us.get(msg_id, -1))
-        return value if value > 0 else -1
+        return max(value, self.min_interval_us) if value > 0 else -1
 
     def set_default(self, msg_id: int, interval_us: int) -> None:
         self._default_us[msg_id] = int(interval_us) if interval_us > 0 else -1

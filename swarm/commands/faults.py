@@ -1,4 +1,5 @@
 """`swarm faults`: the whole stack under faults. `swarm faults loss` (success rate against link loss) and
+`swarm faults sensors` (success rate clean and under latency, GPS noise, wind, lost messages),
 `swarm faults soak` (50 vehicles and the bridge for 10 minutes, memory and latency sampled)."""
 
 from __future__ import annotations
@@ -49,6 +50,27 @@ def register(subparsers) -> None:
     loss.add_argument("--json", metavar="FILE", type=options.output_file,
                       help="also write every episode and the table as JSON")
     loss.set_defaults(func=run_loss)
+    sensors = sub.add_parser(
+        "sensors", help="capture rate clean and under latency, GPS noise, wind, lost messages, slow telemetry",
+        description="The same held-out episodes flown by the bridge through a lockstep SITL, clean and under "
+                    "each condition of the SITL's imperfect world (sim.sitl.air; swarm sitl --help lists the "
+                    "knobs): latency 200 ms; GPS noise 1 m / 0.3 m/s; wind 2 m/s (direction drawn per episode) + "
+                    "0.5 m/s gusts; 10%% of telemetry and setpoints lost; 10%% duplicated; telemetry at 1 Hz; and "
+                    "all of latency, noise, wind and loss at once. Prints one row per condition with its share of "
+                    "the clean capture rate and a paired (McNemar) test against clean (code: swarm/sensor_faults.py).")
+    sensors.add_argument("--conditions", default="clean,latency,noise,wind,loss,duplicate,slow,all",
+                         type=sensor_conditions, metavar="C,C,...",
+                         help="conditions to fly (clean always first): clean, latency, noise, wind, loss, duplicate, "
+                              "slow, all")
+    sensors.add_argument("--episodes", type=options.episodes, default=50, help="episodes per condition")
+    sensors.add_argument("--seed", type=options.seed, default=2000, help="episode seed (held out from training)")
+    sensors.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
+    sensors.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
+    sensors.add_argument("--n-pursuers", type=options.positive_int, default=None, metavar="N",
+                         help="pursuers, at most the scenario's n_pursuers_max (default: drawn from 3..6 per episode)")
+    sensors.add_argument("--json", metavar="FILE", type=options.output_file,
+                         help="also write every episode and the table as JSON")
+    sensors.set_defaults(func=run_sensors)
     soak = sub.add_parser(
         "soak", help="SITL with many vehicles and the bridge for a long run; memory and latency over time")
     soak.add_argument("--vehicles", type=options.integer(1, SOAK_VEHICLES_MAX), default=50, metavar="N",
@@ -68,6 +90,54 @@ def loss_rates(text: str) -> list[float]:
         return [options.fraction(x) for x in text.split(",")]
     except argparse.ArgumentTypeError:
         raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated numbers, each in [0, 1]") from None
+
+
+def sensor_conditions(text: str) -> list[str]:
+    """A type: comma-separated condition names of swarm.sensor_faults.CONDITIONS; clean first, once each."""
+    known = ("clean", "latency", "noise", "wind", "loss", "duplicate", "slow", "all")
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    bad = [x for x in names if x not in known]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated names from {', '.join(known)}")
+    return ["clean"] + [x for x in dict.fromkeys(names) if x != "clean"]
+
+
+def run_sensors(args: argparse.Namespace) -> int:
+    from policies.loader import default_spec
+    from sim.config import ScenarioConfig
+    from swarm.common import load_policy_arg
+    from swarm.faults import in_process_reference
+    from swarm.sensor_faults import TARGET_SHARE, as_json, fly_episode, summarise, table
+
+    cfg = ScenarioConfig()
+    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
+    spec = args.pursuers or default_spec("pursuers")
+    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    print(f"swarm faults sensors: pursuers={spec} evader={args.evader}, {args.episodes} episodes per condition, "
+          f"seed {args.seed}, lockstep SITL, conditions {', '.join(args.conditions)}", flush=True)
+    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
+    print(f"  in-process (no MAVLink): captured {ref.captured}/{ref.episodes}", flush=True)
+    results = []
+    for condition in args.conditions:
+        for k in range(args.episodes):
+            r = fly_episode(cfg, pursuers, evader, args.seed, k, condition, args.n_pursuers)
+            results.append(r)
+            extra = ", ".join(f"{v} {name.replace('_', ' ')}" for name, v in r.air.items() if v)
+            print(f"  {condition:9s} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
+                  f"pursuers ({r.lost_pursuers} lost), {r.ticks} ticks ({r.missed_ticks} missed), {r.wall_s:.1f} s"
+                  + (f"; {extra}" if extra else "") + (f"; {r.error}" if r.error else ""), flush=True)
+    rows = summarise(results, args.seed)
+    print()
+    print(table(rows, (ref.captured, ref.episodes)))
+    combined = next((r for r in rows if r.condition == "all"), None)
+    if combined is not None and combined.share_of_clean is not None:
+        verdict = "met" if combined.share_of_clean >= TARGET_SHARE else "NOT met"
+        print(f"\ntarget: all conditions at once keep >= {TARGET_SHARE:.0%} of the clean capture rate: "
+              f"{combined.share_of_clean:.0%} ({verdict})")
+    if args.json:
+        with _create(args.json) as f:
+            json.dump(as_json(rows, results), f, indent=2)
+    return 0
 
 
 def _create(path: str):
