@@ -10,6 +10,8 @@ function of that row and its actor alone, whatever else shares the batch: see it
 
 from __future__ import annotations
 
+import weakref
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,6 +213,19 @@ def actor_layers(actor: Actor) -> list[tuple[torch.Tensor, torch.Tensor]]:
     return unflatten(actor_to_flat(actor)[None], ActorLayout(actor.obs_dim, actor.action_dim))
 
 
+_LAYERS_CACHE: "weakref.WeakKeyDictionary[Actor, tuple[tuple[int, ...], list]]" = weakref.WeakKeyDictionary()
+
+
+def _cached_layers(actor: Actor) -> list[tuple[torch.Tensor, torch.Tensor]]:
+    """`actor_layers`, copied again only after the actor's weights change (each parameter's in-place version
+    counter): an actor flown every tick (eval, the bridge) is not copied every tick."""
+    versions = tuple(p._version for p in actor.parameters()) + tuple(id(p) for p in actor.parameters())
+    hit = _LAYERS_CACHE.get(actor)
+    if hit is None or hit[0] != versions:
+        hit = _LAYERS_CACHE[actor] = (versions, actor_layers(actor))
+    return hit[1]
+
+
 def rowwise_actor(actor: Actor, obs: np.ndarray) -> np.ndarray:
     """`actor` on every row of obs [N, obs_dim] through `RowwiseForward`: each row's action independent of N."""
-    return RowwiseForward(actor_layers(actor), np.zeros(len(obs), np.int64))(obs)
+    return RowwiseForward(_cached_layers(actor), np.zeros(len(obs), np.int64))(obs)

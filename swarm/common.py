@@ -37,6 +37,15 @@ def load_scenario(path: str | Path) -> ScenarioConfig:
         raise UserError(f"{path}: not a TOML text file (byte {err.start} is not UTF-8)") from None
 
 
+def one_torch_thread() -> None:
+    """torch on one intra-op thread, for commands that fly a policy one tick at a time (a handful of rows per
+    call): a second thread only adds a hand-off per product, and on a busy machine that hand-off waits. Measured
+    on a loaded 2-core machine: the shipped actor on 7 rows took 94 ms a call with 2 threads, 1.5 ms with 1."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def load_policy_arg(spec: str, cfg: ScenarioConfig, side: str):
     """`policies.loader.load_policy` for a command-line SPEC: any problem with a named checkpoint file (missing,
     truncated, tampered, foreign, incompatible, contents that do not fit an actor) is a one-line UserError."""

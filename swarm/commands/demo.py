@@ -49,6 +49,9 @@ def run(args: argparse.Namespace) -> int:
     from swarm.commands.fly import checkpoint_of, fly_bridge, load, start_sitl, summary
     from swarm.errors import UserError
 
+    from swarm.common import one_torch_thread
+
+    one_torch_thread()
     cfg = scenario_from_args(args)
     spec = args.pursuers or default_spec("pursuers")
     pursuers, evader = load(spec, cfg, "pursuers"), load(args.evader, cfg, "evader")

@@ -105,10 +105,11 @@ def sensor_conditions(text: str) -> list[str]:
 def run_sensors(args: argparse.Namespace) -> int:
     from policies.loader import default_spec
     from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg
+    from swarm.common import load_policy_arg, one_torch_thread
     from swarm.faults import in_process_reference
     from swarm.sensor_faults import TARGET_SHARE, as_json, fly_episode, summarise, table
 
+    one_torch_thread()
     cfg = ScenarioConfig()
     options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
     spec = args.pursuers or default_spec("pursuers")
@@ -153,8 +154,10 @@ def run_loss(args: argparse.Namespace) -> int:
 
     from policies.loader import default_spec
     from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg
+    from swarm.common import load_policy_arg, one_torch_thread
     from swarm.faults import fly_episode, in_process_reference, summarise
+
+    one_torch_thread()
 
     rates = args.rates
     cfg = ScenarioConfig()

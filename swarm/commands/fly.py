@@ -140,6 +140,9 @@ def run(args: argparse.Namespace) -> int:
     from bridge.setpoints import SetpointMode
     from policies.loader import default_spec
 
+    from swarm.common import one_torch_thread
+
+    one_torch_thread()
     cfg = scenario_from_args(args)
     spec = args.policy or default_spec("pursuers")
     from swarm.signing import key_from_args

@@ -40,6 +40,9 @@ def run(args: argparse.Namespace) -> int:
                         + (f" ({log.cut_short_reason})" if log.cut_short else ""))
     print(log.describe())
     if args.to_bridge:
+        from swarm.common import one_torch_thread
+
+        one_torch_thread()
         return _to_bridge(log)
     return _to_rerun(log, args)
 

@@ -133,10 +133,11 @@ def options_from_args(args: argparse.Namespace, cfg=None):
 def run(args: argparse.Namespace) -> int:
     from sim.sitl.server import Sitl, SitlError
     from swarm.cli import UserError
-    from swarm.common import load_policy_arg, open_run_log
+    from swarm.common import load_policy_arg, one_torch_thread, open_run_log
 
     cfg = _scenario(args)
     sitl_options = options_from_args(args, cfg)
+    one_torch_thread()
     evader = load_policy_arg(args.evader, cfg, "evader")
     log = None
 

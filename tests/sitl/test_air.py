@@ -1,0 +1,116 @@
+"""The imperfect world (`sim.sitl.air`): each effect does what it says on a SITL served over real TCP sockets and read
+with pymavlink, and with everything off the SITL sends exactly what it sent without an air model."""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from sim.sitl.air import Air, AirOptions
+from sim.sitl.wire import mavlink as M
+from tests.sitl.client import Client
+
+
+def test_bad_options_are_refused_with_their_names():
+    with pytest.raises(ValueError, match="latency_s.*loss"):
+        AirOptions(latency_s=-1.0, loss=1.0)
+    with pytest.raises(ValueError, match="noise_tau_s"):
+        AirOptions(noise_tau_s=0.0)
+    with pytest.raises(ValueError, match="wind"):
+        AirOptions(wind_enu_m_s=(math.nan, 0.0))
+    assert not AirOptions(seed=5, noise_tau_s=3.0).active
+    assert AirOptions(latency_s=0.1).active and AirOptions(duplicate=0.1).active
+
+
+def test_an_air_model_with_nothing_on_is_no_air_model(serve):
+    """Off means the SITL serves exactly as without one: no model is built, no message goes through it."""
+    assert serve(n_pursuers=1, air=AirOptions(seed=5)).air is None
+    assert serve(n_pursuers=1, air=AirOptions(latency_s=0.1)).air is not None
+
+
+def test_latency_reports_the_state_that_long_ago_linearly_between_steps():
+    air = Air(AirOptions(latency_s=0.2), [0])
+    for k in range(4):       # steps 0.5 s apart, moving east at 10 m/s
+        air.record(0, k * 500_000, (5.0 * k, 0.0), 10.0, 0.0, 0.0, True)
+        air.record(-1, k * 500_000, (0.0, 0.0), 0.0, 0.0, 0.0, True)
+    r = air.report(0, 1_500_000)                # 0.2 s before the last step: 60% of the way from step 2 to 3
+    assert r.pos_enu_m == pytest.approx((13.0, 0.0))
+    assert air.report(0, 1_700_000).pos_enu_m == pytest.approx((15.0, 0.0))
+    assert air.report(0, 100_000).pos_enu_m == (0.0, 0.0)
+
+
+def test_gps_noise_has_the_asked_spread_and_wanders():
+    air = Air(AirOptions(gps_noise_m=1.0, noise_tau_s=2.0, seed=3), [0])
+    samples = []
+    for k in range(4000):
+        air.advance(0.5)
+        air.record(0, k * 500_000, (0.0, 0.0), 0.0, 0.0, 0.0, True)
+        samples.append(air.report(0, k * 500_000).pos_enu_m)
+    s = np.array(samples)
+    assert 0.8 < s.std(axis=0).min() and s.std(axis=0).max() < 1.2
+    lag1 = np.corrcoef(s[1:, 0], s[:-1, 0])[0, 1]
+    assert lag1 == pytest.approx(math.exp(-0.25), abs=0.05)   # Gauss-Markov: correlation exp(-dt / tau)
+
+
+def test_the_same_seed_gives_the_same_noise_and_another_seed_other_noise():
+    def draw(seed):
+        air = Air(AirOptions(gps_noise_m=1.0, gust_m_s=0.5, loss=0.3, seed=seed), [0, 1])
+        out = []
+        for k in range(20):
+            air.advance(0.5)
+            out.append((tuple(air.wind_m_s()), air.copies(), air.pos_noise[1].value.tolist()))
+        return out
+    assert draw(1) == draw(1) and draw(1) != draw(2)
+
+
+def test_loss_and_duplication_rates():
+    air = Air(AirOptions(loss=0.1, duplicate=0.2, seed=9), [0])
+    copies = np.array([air.copies() for _ in range(20_000)])
+    assert (copies == 0).mean() == pytest.approx(0.1, abs=0.01)
+    assert (copies == 2).mean() == pytest.approx(0.9 * 0.2, abs=0.01)
+    assert air.counters["telemetry_dropped"] == (copies == 0).sum()
+
+
+def _fly(serve, air: AirOptions, wall_s: float = 1.5):
+    """Vehicle 1 alone, armed in GUIDED, taken off and sent east at full speed; the LOCAL_POSITION_NED it streams
+    at 2 Hz (simulated) for wall_s at x20."""
+    sitl = serve(n_pursuers=1, seed=4, speedup=20.0, air=air)
+    c = Client(sitl.endpoints[0]["tcp"])
+    try:
+        c.interval(M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 2.0)
+        c.set_mode_guided(), c.arm()
+        c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 30)
+        msgs, end = [], time.monotonic() + wall_s
+        while time.monotonic() < end:
+            c.velocity_yaw(1, 0.0, sitl.cfg.pursuer_speed_max_m_s, math.pi / 2)   # NED: east
+            try:
+                msgs.append(c.recv("LOCAL_POSITION_NED", timeout_s=0.2))
+            except TimeoutError:
+                pass
+        return msgs, sitl
+    finally:
+        c.close()
+
+
+def test_wind_pushes_a_flying_vehicle_and_its_ground_velocity_shows_it(serve):
+    still, _ = _fly(serve, AirOptions())
+    windy, sitl = _fly(serve, AirOptions(wind_enu_m_s=(0.0, 2.0)))            # toward the north
+    north = lambda msgs: np.mean([m.vx for m in msgs if abs(m.vy) > 0.5])    # noqa: E731  (NED vx: north)
+    assert abs(north(still)) < 0.2 and north(windy) > 1.5
+    assert sitl.air is not None and sitl.air.options.windy
+
+
+def test_lost_telemetry_is_counted_and_missing_on_the_wire(serve):
+    clean, _ = _fly(serve, AirOptions())
+    lossy, sitl = _fly(serve, AirOptions(loss=0.5, seed=1))
+    assert sitl.air.counters["telemetry_dropped"] > 0 and sitl.air.counters["setpoints_dropped"] > 0
+    assert len(lossy) < 0.8 * len(clean)
+
+
+def test_a_telemetry_period_floor_slows_every_stream(serve):
+    fast, _ = _fly(serve, AirOptions())
+    slow, _ = _fly(serve, AirOptions(telemetry_period_s=1.0))
+    assert len(slow) < 0.7 * len(fast)
