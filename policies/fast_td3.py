@@ -24,7 +24,9 @@ Measured here (one shared core, torch 1 thread, defaults, random start, scripted
 gives 48% [38.5, 57.7] (seed 0) and 50% [40.4, 59.6] (seed 1) captured at ratio 1.4, with the curriculum at 1.4 and
 1.2; the held-out capture of successive snapshots swings by tens of points. |Q - G_MC| stays near the error of a
 constant guess (a return depends on the whole team's future; a regression fitted on the returns does no better),
-while the calibration slope rises toward 1.
+while the calibration slope rises toward 1. (Those runs were float32; bf16 became the default after 6-min runs on
+the loaded two cores, seeds 0 / 1, same eval: float32 11% / 6%, bf16 33% / 15% captured, the learner 1.3x faster;
+docs/notebook/2026-12-19-train-throughput.md. `swarm bench train` measures the throughput.)
 """
 
 from __future__ import annotations
@@ -100,7 +102,8 @@ class FastTD3Config:
     eval_every_s: float = _h(60.0, "wall-clock seconds between held-out evaluations")
     eval_episodes: int = _h(64, "held-out episodes per evaluation")
     eval_seed: int = _h(20_000, "seed of the held-out episodes (apart from training and the 1000-1999 test seeds)")
-    bf16: bool = _h(False, "updates under bfloat16 autocast (CPU AVX512-BF16: faster matrix products)")
+    bf16: bool = _h(True, "updates and the collecting actor under bfloat16 autocast (CPU AVX512-BF16 or AMX: "
+                          "faster matrix products; slower on CPUs without them: --no-bf16)")
     torch_threads: int = _h(1, "torch intra-op threads (2 on the two shared cores ran 2-5x slower than 1)")
     fused_adam: bool = _h(True, "AdamW's fused CPU kernel (same update, one pass over the parameters)")
 
