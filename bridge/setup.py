@@ -16,7 +16,7 @@ from sim import frames
 from sim.config import ScenarioConfig
 
 STREAMS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
-           M.MAVLINK_MSG_ID_ADSB_VEHICLE, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D)
+           M.MAVLINK_MSG_ID_ADSB_VEHICLE, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D, M.MAVLINK_MSG_ID_FOLLOW_TARGET)
 REQUIRED_STREAMS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
 # The vehicle's parameter for each scenario limit (the SITL serves them; real autopilots have none of them).
 LIMIT_PARAMS = {"SIM_DT": "dt_s", "SIM_SPD_MIN": "pursuer_speed_min_m_s", "SIM_SPD_MAX": "pursuer_speed_max_m_s",

@@ -3,8 +3,8 @@ exactly as in training.
 
 Vehicle k (the k-th link) is pursuer slot k % U of team k // U, U = cfg.n_pursuers_max: up to U vehicles make one
 world (B = 1); more make B independent teams chasing the same enemy (they do not see each other). Positions come
-from LOCAL_POSITION_NED floats (the EKF origin is the battlefield's south-west corner), speed from its velocity,
-heading from ATTITUDE yaw, all converted with `sim.frames`. Encirclement slots are kept between ticks and
+from LOCAL_POSITION_NED floats placed by `bridge.placement`, speed from its velocity, heading from the course of
+that velocity (ATTITUDE yaw when the UAV barely moves), all converted with `sim.frames`. Encirclement slots are kept between ticks and
 reassigned (`sim.encircle.assign_slots`, through `build_world`) only when a team's alive count changes, as
 `sim.step` does.
 """
@@ -19,6 +19,9 @@ from bridge.vehicle import Sample
 from sim import frames
 from sim.config import ScenarioConfig
 from sim.world import World, build_world
+
+
+COURSE_MIN_SPEED_M_S = 0.1   # slower than this, the heading comes from the yaw (a course from noise means nothing)
 
 
 class Snapshot:
@@ -55,8 +58,13 @@ class Snapshot:
             s = samples[k]
             if s is not None:
                 pos_ned[j], vel_ned[j], yaw_ned[j], ok[j] = s.pos_ned_m, s.vel_ned_m_s, s.yaw_ned_rad, alive[k]
+        speed = np.hypot(vel_ned[:, 0], vel_ned[:, 1])
+        # heading = the course over the ground where the UAV moves: the point mass of eq. 2 moves along its
+        # heading, and a real vehicle in a wind points its nose off its track (yaw where it barely moves)
+        vel_enu = frames.ned_to_enu(vel_ned)
+        heading = np.where(speed > COURSE_MIN_SPEED_M_S, np.arctan2(vel_enu[:, 1], vel_enu[:, 0]),
+                           frames.yaw_ned_to_heading_enu(yaw_ned))
         return build_world(
-            self.cfg, frames.ned_to_enu(pos_ned), np.hypot(vel_ned[:, 0], vel_ned[:, 1]),
-            frames.yaw_ned_to_heading_enu(yaw_ned), enemy.pos_enu_m, enemy.speed_m_s, enemy.heading_enu_rad,
+            self.cfg, frames.ned_to_enu(pos_ned), speed, heading, enemy.pos_enu_m, enemy.speed_m_s, enemy.heading_enu_rad,
             field.pa_center_enu_m, field.pa_radius_m, field.nfz_center_enu_m, field.nfz_radius_m,
             pursuer_alive=ok, step=step)

@@ -13,7 +13,7 @@ from bridge.link import Link
 from bridge.vehicle import VehicleState
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M
 
-ENEMY_TYPES = frozenset({"ADSB_VEHICLE", "OBSTACLE_DISTANCE_3D"})
+ENEMY_TYPES = frozenset({"ADSB_VEHICLE", "OBSTACLE_DISTANCE_3D", "FOLLOW_TARGET"})
 EventSink = Callable[[VehicleState, str, str], None]       # (vehicle, kind, detail)
 
 

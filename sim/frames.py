@@ -77,9 +77,9 @@ def geodetic_to_enu(lat_deg, lon_deg, home_lat_deg: float, home_lon_deg: float):
 def wire_grid_m(width_m: float, height_m: float) -> float:
     """The power-of-two grid (m) positions are put on before they go out as float32 (LOCAL_POSITION_NED): every
     multiple of it within 4 x the battlefield's larger side is exact in float32, so a position and its copy in a
-    frame whose origin is on the same grid (a vehicle's own EKF origin) carry the same value. 2^-13 m (0.12 mm) for
-    the 500 m battlefield."""
-    return 2.0 ** (math.ceil(math.log2(4.0 * max(width_m, height_m))) - 24)
+    frame whose origin is on the same grid (a vehicle's own EKF origin) carry the same value. 2^-14 m (0.06 mm) for
+    the 500 m battlefield, where float32 itself has 0.03 mm steps near the far edge."""
+    return 2.0 ** (math.ceil(math.log2(2.0 * max(width_m, height_m))) - 24)
 
 
 def snap_to_grid(x, grid_m: float):

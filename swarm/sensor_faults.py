@@ -5,9 +5,10 @@ Each episode k of seed S (`sim.evaluate.episode_worlds`) is served by a lockstep
 (seeded by S and k, so every policy meets the same noise, gusts and losses; the wind blows toward a direction drawn
 per episode) and flown by the bridge ticking on telemetry instants with velocity + yaw setpoints, as `swarm demo`
 flies: the clean row is then the in-process flight to float32 rounding, and a loaded machine slows the run down
-instead of making the bridge miss ticks. Where an instant's telemetry is lost (loss, slow telemetry) the bridge
-ticks on the samples it has after `sync_wait_s` (wall) and the SITL steps after `step_timeout_s` (wall) without
-the lost setpoints (the vehicle keeps its last one), so those conditions cost wall time, not outcome. Each
+instead of making the bridge miss ticks. Where an instant's telemetry is lost the bridge ticks on the samples it
+has after SYNC_WAIT_S (wall); the lockstep SITL does not wait for a setpoint the air model lost, nor for one from
+a vehicle whose position it did not send since the last step (lost, or not due under slow telemetry): that vehicle
+flies on with its last setpoint, as on a real lossy link. Each
 condition's capture rate is compared with the clean one on the same episodes (an exact McNemar test on the
 discordant pairs) and given as a share of it.
 """
@@ -33,6 +34,11 @@ CONDITIONS: dict[str, dict] = {
     "slow": {"telemetry_period_s": 1.0},
     "all": {"latency_s": 0.2, "gps_noise_m": 1.0, "gps_vel_noise_m_s": 0.3, "wind_m_s": 2.0, "gust_m_s": 0.5,
             "loss": 0.1},
+    # The paper's pursuers fly 1-2.5 m/s, so 2 m/s of wind is 80% of their top speed (on a 15 m/s UAV that is a
+    # 12 m/s wind). A breeze of 20% of it, alone and with the rest of "all":
+    "breeze": {"wind_m_s": 0.5, "gust_m_s": 0.15},
+    "all-breeze": {"latency_s": 0.2, "gps_noise_m": 1.0, "gps_vel_noise_m_s": 0.3, "wind_m_s": 0.5,
+                   "gust_m_s": 0.15, "loss": 0.1},
 }
 TARGET_SHARE = 0.9     # the combined condition keeps at least this share of the clean capture rate
 
@@ -66,8 +72,8 @@ class SensorEpisode:
     air: dict = field(default_factory=dict)     # the air model's counters (messages dropped, duplicated)
 
 
-SYNC_WAIT_S = 0.1       # wall s the bridge waits for an instant's missing telemetry before ticking without it
-STEP_TIMEOUT_S = 0.25   # wall s the lockstep SITL waits for a lost setpoint before stepping without it
+SYNC_WAIT_S = 0.02      # wall s the bridge waits for an instant's missing telemetry before ticking without it
+STEP_TIMEOUT_S = 0.25   # wall s the lockstep SITL waits for a setpoint (it does not wait for one the air lost)
 
 
 def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, condition: str,

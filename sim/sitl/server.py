@@ -327,7 +327,9 @@ class Sitl:
         ep = self.episode
         if not ep.started and self._all_ready():
             return None        # the episode starts at this tick: it paces itself, as it always has
-        awaited = [v for v in self.vehicles if v.awaited]
+        # with an air model, a vehicle whose position telemetry was lost or not due since the last step cannot
+        # answer this instant: it flies on with its last setpoint, as a vehicle on a slow or lossy link does
+        awaited = [v for v in self.vehicles if v.awaited and (self.air is None or v.position_sent)]
         if not awaited:
             return None
         return all(v.setpoint_fresh for v in awaited)
@@ -351,6 +353,7 @@ class Sitl:
                 self._maybe_start(self.clock.tick_us)
             for v in self.vehicles:
                 v.setpoint_fresh = False
+                v.position_sent = False
 
     def _heartbeats(self, wall: float, now_us: int) -> None:
         if wall - self._last_hb_wall >= HEARTBEAT_PERIOD_S or now_us - self._last_hb_us >= HEARTBEAT_PERIOD_S * 1e6:

@@ -124,8 +124,13 @@ def _check(value: float, bound: float, name: str) -> float:
     return value
 
 
-def to_action(sp: Setpoint, speed_m_s: float, heading_enu_rad: float, dt_s: float) -> tuple[float, float]:
-    """(a_v m/s^2, heading rate rad/s ENU) for one world step; `sim.step.step` clips them."""
+def to_action(sp: Setpoint, speed_m_s: float, heading_enu_rad: float, dt_s: float,
+              wind_enu_m_s=None) -> tuple[float, float]:
+    """(a_v m/s^2, heading rate rad/s ENU) for one world step; `sim.step.step` clips them.
+
+    With a wind (`sim.sitl.air`), a velocity setpoint is tracked over the ground, as ArduPilot's and PX4's velocity
+    controllers track it: the UAV flies the air velocity v_cmd - wind, heading along it (a point mass has no nose
+    apart from its motion, so a yaw target gives way to that)."""
     yaw_now = float(frames.heading_enu_to_yaw_ned(heading_enu_rad))
     if sp.body:  # (forward, right) -> (north, east) by the current yaw
         c, s = math.cos(yaw_now), math.sin(yaw_now)
@@ -133,6 +138,9 @@ def to_action(sp: Setpoint, speed_m_s: float, heading_enu_rad: float, dt_s: floa
     else:
         vec_ned = sp.vector
     vec_enu = frames.ned_to_enu(vec_ned)
+    windy = wind_enu_m_s is not None and sp.control is Control.VELOCITY
+    if windy:
+        vec_enu = (vec_enu[0] - wind_enu_m_s[0], vec_enu[1] - wind_enu_m_s[1])
     if sp.control is Control.VELOCITY:
         speed_cmd = math.hypot(vec_enu[0], vec_enu[1])
         a_v = (speed_cmd - speed_m_s) / dt_s
@@ -143,7 +151,7 @@ def to_action(sp: Setpoint, speed_m_s: float, heading_enu_rad: float, dt_s: floa
     if sp.heading is Heading.YAW_RATE:
         rate = float(frames.rate_ned_to_enu(sp.yaw_rate_ned_rad_s))
     else:
-        if sp.heading is Heading.YAW:
+        if sp.heading is Heading.YAW and not windy:
             yaw_cmd = yaw_now + sp.yaw_ned_rad if sp.yaw_relative else sp.yaw_ned_rad
             heading_cmd = float(frames.yaw_ned_to_heading_enu(yaw_cmd))
         else:

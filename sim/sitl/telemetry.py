@@ -175,6 +175,18 @@ def enemy_local_position(v, now_us: int):
         north, east, -(v.alt_m), 0.0, 10_000.0)
 
 
+def enemy_follow_target(v, now_us: int):
+    """The enemy's velocity in float32 (m/s NED) as FOLLOW_TARGET (est_capabilities: position and velocity),
+    where ADSB_VEHICLE carries cm/s and centidegrees (0.01 deg of heading is 1.5e-4 m/s across at 1 m/s: coarser
+    than the rest of the wire). Only on request. timestamp = the simulated ms of the track, as the float track's."""
+    pos, speed, course = enemy_track(v)
+    lat, lon = v.origin.to_deg_e7(pos)
+    vel_ned = frames.enu_to_ned(frames.velocity_enu(speed, course))
+    return M.MAVLink_follow_target_message(
+        _ms(now_us), 0b011, lat, lon, float(v.origin.alt_msl_m + v.alt_m), [float(vel_ned[0]), float(vel_ned[1]), 0.0],
+        [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], v.enemy_icao)
+
+
 BUILDERS = {
     M.MAVLINK_MSG_ID_HEARTBEAT: lambda v, now_us: heartbeat(v),
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
@@ -190,6 +202,7 @@ BUILDERS = {
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: autopilot_version,
     M.MAVLINK_MSG_ID_ADSB_VEHICLE: adsb_vehicle,
     M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D: enemy_local_position,
+    M.MAVLINK_MSG_ID_FOLLOW_TARGET: enemy_follow_target,
 }
 # Messages a client may stream with SET_MESSAGE_INTERVAL (the rest only on request).
 STREAMABLE = frozenset(BUILDERS) - {M.MAVLINK_MSG_ID_AUTOPILOT_VERSION}

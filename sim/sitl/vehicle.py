@@ -26,7 +26,8 @@ from sim.sitl.wire import AUTOPILOT_COMPONENT_ID, mavlink, text_field
 M = mavlink
 PX4_OFFBOARD_MIN_STREAM_US = 1_000_000   # PX4: setpoints for more than 1 s ...
 PX4_OFFBOARD_MAX_GAP_US = 500_000        # ... at more than 2 Hz before OFFBOARD is accepted
-RTL_ARRIVED_M = 5.0                      # project choice: RTL circles once this close to home
+RTL_ARRIVED_M = 5.0
+POSITION_IDS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT)                      # project choice: RTL circles once this close to home
 
 
 @dataclass
@@ -76,6 +77,8 @@ class Vehicle:
         self.air = None                         # the SITL's `sim.sitl.air.Air` when it models an imperfect world
         self.reported = None                    # air.Reported: what telemetry shows of it now (None: its state)
         self.reported_enemy = None              # the same of the enemy
+        self.position_sent = False              # a position went out since the last step (lockstep with an air
+                                                # model waits only for vehicles whose client could answer)
         self.ekf_offset_enu_m = np.zeros(2)     # the EKF origin in the world frame (on the wire grid)
         self.reset(self.kin)
 
@@ -145,7 +148,8 @@ class Vehicle:
                 self.timed_out = True
                 self.statustext(M.MAV_SEVERITY_WARNING, "failsafe: GUIDED setpoint timeout, holding")
             if self.setpoint is not None and not self.timed_out:
-                return setpoints.to_action(self.setpoint, k.speed_m_s, k.heading_enu_rad, dt)
+                wind = self.air.wind_m_s() if self.air is not None and self.air.options.windy else None
+                return setpoints.to_action(self.setpoint, k.speed_m_s, k.heading_enu_rad, dt, wind)
         elif self.mode is FlightMode.STABILIZE:
             return 0.0, 0.0
         elif self.mode is FlightMode.RTL:
@@ -182,7 +186,8 @@ class Vehicle:
         name = msg.get_type()
         handler = _HANDLERS.get(name)
         if handler is Vehicle._on_setpoint and self.air is not None and self.air.setpoint_lost():
-            return                              # a lost setpoint (an imperfect link, `sim.sitl.air`)
+            self.setpoint_fresh = True          # lost on the way (`sim.sitl.air`): lockstep does not wait for it;
+            return                              # the vehicle keeps flying its last setpoint
         if handler is None:
             self.counters["ignored_" + name.lower()] += 1
             return
@@ -335,8 +340,11 @@ class Vehicle:
                 msg = built.get(msg_id)
                 if msg is None:
                     msg = built[msg_id] = self.build(msg_id, now_us)
-                for _ in range(1 if self.air is None else self.air.copies()):
+                copies = 1 if self.air is None else self.air.copies()
+                for _ in range(copies):
                     link.send(msg)
+                if copies and msg_id in POSITION_IDS:
+                    self.position_sent = True
 
     def statustext(self, severity: int, text: str) -> None:
         if self.silenced:

@@ -56,12 +56,12 @@ def register(subparsers) -> None:
                     "each condition of the SITL's imperfect world (sim.sitl.air; swarm sitl --help lists the "
                     "knobs): latency 200 ms; GPS noise 1 m / 0.3 m/s; wind 2 m/s (direction drawn per episode) + "
                     "0.5 m/s gusts; 10%% of telemetry and setpoints lost; 10%% duplicated; telemetry at 1 Hz; and "
-                    "all of latency, noise, wind and loss at once. Prints one row per condition with its share of "
+                    "all of latency, noise, wind and loss at once; and a 0.5 m/s breeze alone and in place of the wind in 'all' (the paper's pursuers fly 1-2.5 m/s). Prints one row per condition with its share of "
                     "the clean capture rate and a paired (McNemar) test against clean (code: swarm/sensor_faults.py).")
     sensors.add_argument("--conditions", default="clean,latency,noise,wind,loss,duplicate,slow,all",
                          type=sensor_conditions, metavar="C,C,...",
                          help="conditions to fly (clean always first): clean, latency, noise, wind, loss, duplicate, "
-                              "slow, all")
+                              "slow, all, breeze (0.5 m/s wind), all-breeze (all with the breeze for the wind)")
     sensors.add_argument("--episodes", type=options.episodes, default=50, help="episodes per condition")
     sensors.add_argument("--seed", type=options.seed, default=2000, help="episode seed (held out from training)")
     sensors.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
@@ -71,6 +71,19 @@ def register(subparsers) -> None:
     sensors.add_argument("--json", metavar="FILE", type=options.output_file,
                          help="also write every episode and the table as JSON")
     sensors.set_defaults(func=run_sensors)
+    parity = sub.add_parser(
+        "parity", help="a policy in-process and through MAVLink on the same episodes: how far they drift",
+        description="Each episode flown by sim.step alone and by the bridge through a lockstep SITL (velocity + yaw "
+                    "setpoints), with the largest position difference and the first step it passes 1 mm and 1 m "
+                    "(code: swarm/parity_run.py).")
+    parity.add_argument("--episodes", type=options.episodes, default=10, help="episodes")
+    parity.add_argument("--seed", type=options.seed, default=2000, help="episode seed")
+    parity.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
+    parity.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
+    parity.add_argument("--n-pursuers", type=options.positive_int, default=None, metavar="N",
+                        help="pursuers (default: drawn from 3..6 per episode)")
+    parity.add_argument("--json", metavar="FILE", type=options.output_file, help="also write the rows as JSON")
+    parity.set_defaults(func=run_parity)
     soak = sub.add_parser(
         "soak", help="SITL with many vehicles and the bridge for a long run; memory and latency over time")
     soak.add_argument("--vehicles", type=options.integer(1, SOAK_VEHICLES_MAX), default=50, metavar="N",
@@ -94,7 +107,9 @@ def loss_rates(text: str) -> list[float]:
 
 def sensor_conditions(text: str) -> list[str]:
     """A type: comma-separated condition names of swarm.sensor_faults.CONDITIONS; clean first, once each."""
-    known = ("clean", "latency", "noise", "wind", "loss", "duplicate", "slow", "all")
+    from swarm.sensor_faults import CONDITIONS
+
+    known = tuple(CONDITIONS)
     names = [x.strip() for x in text.split(",") if x.strip()]
     bad = [x for x in names if x not in known]
     if bad or not names:
@@ -196,6 +211,37 @@ def run_loss(args: argparse.Namespace) -> int:
         with _create(args.json) as f:
             json.dump({"reference": asdict(ref), "rows": [asdict(r) for r in rows],
                        "episodes": [asdict(r) for r in results]}, f, indent=2)
+    return 0
+
+
+def run_parity(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
+    from policies.loader import default_spec
+    from sim.config import ScenarioConfig
+    from swarm.common import load_policy_arg, one_torch_thread
+    from swarm.parity_run import compare, table
+
+    one_torch_thread()
+    cfg = ScenarioConfig()
+    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
+    spec = args.pursuers or default_spec("pursuers")
+    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    print(f"swarm faults parity: pursuers={spec} evader={args.evader}, {args.episodes} episodes of seed "
+          f"{args.seed}, in-process vs through MAVLink (lockstep)", flush=True)
+    rows = []
+    for k in range(args.episodes):
+        r = compare(cfg, pursuers, evader, args.seed, k, args.n_pursuers)
+        rows.append(r)
+        print(f"  episode {k:3d}: in-process {r.outcome_in_process} @ {r.steps_in_process}, MAVLink "
+              f"{r.outcome_mavlink} @ {r.steps_mavlink}, first tick {r.first_tick_error_m:.1e} m, largest "
+              f"{r.max_error_m:.2g} m", flush=True)
+    print()
+    print(table(rows))
+    if args.json:
+        with _create(args.json) as f:
+            json.dump([asdict(r) | {"first_step_over_m": {str(k): v for k, v in r.first_step_over_m.items()}}
+                       for r in rows], f, indent=2)
     return 0
 
 

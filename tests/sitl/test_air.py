@@ -74,18 +74,19 @@ def test_loss_and_duplication_rates():
     assert air.counters["telemetry_dropped"] == (copies == 0).sum()
 
 
-def _fly(serve, air: AirOptions, wall_s: float = 1.5):
-    """Vehicle 1 alone, armed in GUIDED, taken off and sent east at full speed; the LOCAL_POSITION_NED it streams
-    at 2 Hz (simulated) for wall_s at x20."""
+def _fly(serve, air: AirOptions, wall_s: float = 1.5, send=None):
+    """Vehicle 1 alone, armed in GUIDED, taken off and flown by `send(client, cfg)` (default: east at full speed,
+    velocity + yaw); the LOCAL_POSITION_NED it streams at 2 Hz (simulated) for wall_s at x20."""
     sitl = serve(n_pursuers=1, seed=4, speedup=20.0, air=air)
     c = Client(sitl.endpoints[0]["tcp"])
+    send = send or (lambda c, cfg: c.velocity_yaw(1, 0.0, cfg.pursuer_speed_max_m_s, math.pi / 2))   # NED: east
     try:
         c.interval(M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, 2.0)
         c.set_mode_guided(), c.arm()
         c.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 30)
         msgs, end = [], time.monotonic() + wall_s
         while time.monotonic() < end:
-            c.velocity_yaw(1, 0.0, sitl.cfg.pursuer_speed_max_m_s, math.pi / 2)   # NED: east
+            send(c, sitl.cfg)
             try:
                 msgs.append(c.recv("LOCAL_POSITION_NED", timeout_s=0.2))
             except TimeoutError:
@@ -95,12 +96,29 @@ def _fly(serve, air: AirOptions, wall_s: float = 1.5):
         c.close()
 
 
-def test_wind_pushes_a_flying_vehicle_and_its_ground_velocity_shows_it(serve):
-    still, _ = _fly(serve, AirOptions())
-    windy, sitl = _fly(serve, AirOptions(wind_enu_m_s=(0.0, 2.0)))            # toward the north
-    north = lambda msgs: np.mean([m.vx for m in msgs if abs(m.vy) > 0.5])    # noqa: E731  (NED vx: north)
-    assert abs(north(still)) < 0.2 and north(windy) > 1.5
+def _coast(c, cfg):
+    """Acceleration + yaw-rate setpoint of zero: keep speed and heading (no wind correction in this mode)."""
+    c.send(M.MAVLink_set_position_target_local_ned_message(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0x043F, 0, 0, 0, 0, 0, 0,
+                                                           0.0, 0.0, 0, 0, 0.0))
+
+
+def test_wind_pushes_a_vehicle_that_does_not_correct(serve):
+    still, _ = _fly(serve, AirOptions(), send=_coast)
+    windy, sitl = _fly(serve, AirOptions(wind_enu_m_s=(0.0, 2.0)), send=_coast)      # toward the north
+    gain = np.mean([m.vx for m in windy[len(windy) // 2:]]) - np.mean([m.vx for m in still[len(still) // 2:]])
+    assert gain == pytest.approx(2.0, abs=0.3)                                        # NED vx: north
     assert sitl.air is not None and sitl.air.options.windy
+
+
+def test_velocity_setpoints_are_tracked_over_the_ground_by_crabbing(serve):
+    """As an autopilot's velocity controller does: east at 1.5 m/s in a 1 m/s wind toward the north gives an
+    eastward ground track, the vehicle heading into the wind (south of east: air velocity (1.5, -1) m/s ENU)."""
+    east = lambda c, cfg: c.velocity_yaw(1, 0.0, 1.5, math.pi / 2)                    # noqa: E731
+    msgs, sitl = _fly(serve, AirOptions(wind_enu_m_s=(0.0, 1.0)), send=east)
+    late = msgs[len(msgs) // 2:]
+    assert np.mean([m.vy for m in late]) == pytest.approx(1.5, abs=0.1)               # east over the ground
+    assert abs(np.mean([m.vx for m in late])) < 0.1
+    assert sitl.vehicles[0].kin.heading_enu_rad == pytest.approx(math.atan2(-1.0, 1.5), abs=0.05)
 
 
 def test_lost_telemetry_is_counted_and_missing_on_the_wire(serve):
