@@ -182,3 +182,21 @@ def test_shipped_config_loads():
     path = Path(__file__).resolve().parents[2] / "policies" / "pretrained" / "gm_td3_scratch.toml"
     cfg = GMTD3Config.load(path)
     assert cfg.algo == "gm-td3" and cfg.population_size > 0
+
+
+def test_shipped_checkpoint_records_how_it_was_made():
+    """policies/pretrained/gm_td3_scratch.pt: a plain Actor checkpoint from a random start, made by the committed
+    config with its budget and seed."""
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[2] / "policies" / "pretrained"
+    payload = ckpt.load(root / "gm_td3_scratch.pt", kind="actor")
+    meta = payload["meta"]
+    cfg = GMTD3Config.load(root / "gm_td3_scratch.toml")
+    assert meta["algo"] == cfg.algo == "gm-td3" and meta["trainer"] == "policies.gm_td3"
+    assert meta["config_path"] == "policies/pretrained/gm_td3_scratch.toml"
+    assert meta["seed"] == cfg.fast.seed and meta["budget_env_steps"] == meta["env_steps"] == cfg.env_steps
+    assert meta["stopped_by"] == "env_steps" and meta["init"].startswith("random")
+    assert meta["config"]["fast"]["bf16"] is cfg.fast.bf16 is False
+    assert meta["config"]["evo"] == dataclasses.asdict(cfg.evo)
+    assert payload["residual_scale"] == 0.0
+    ckpt.load_actor_policy(root / "gm_td3_scratch.pt", ScenarioConfig())
