@@ -37,6 +37,7 @@ import dataclasses
 import json
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -106,6 +107,8 @@ class FastTD3Config:
                           "faster matrix products; slower on CPUs without them: --no-bf16)")
     torch_threads: int = _h(1, "torch intra-op threads (2 on the two shared cores ran 2-5x slower than 1)")
     fused_adam: bool = _h(True, "AdamW's fused CPU kernel (same update, one pass over the parameters)")
+    enemy_thread: bool = _h(False, "plan the enemy's next actions in a background thread while the learner "
+                                   "updates (numpy and torch release the GIL: the second core; same results)")
 
     @property
     def stages(self) -> tuple[Stage, ...]:
@@ -359,8 +362,12 @@ class Run:
         self.scale = ckpt.action_scale(self.scenario)
         self.env_steps = self.world_steps = self.samples = 0
         self.episodes = self.captures = 0
+        # enemy_thread: the enemy's actions of the next step, planned in the background after each collect
+        self._enemy_pool = ThreadPoolExecutor(1, thread_name_prefix="enemy") if cfg.enemy_thread else None
+        self._next_enemy: tuple | None = None
         # seconds spent: sim = the worlds' own step (BatchedPursuitEnv.step), enemy = its policy, act = the actor
         # and exploration noise, store = the replay, learn = sampling and updates, eval = held-out evaluations
+        # (with enemy_thread, enemy is only the wait for the background plan)
         self.timers = {"sim": 0.0, "enemy": 0.0, "act": 0.0, "store": 0.0, "learn": 0.0, "eval": 0.0}
 
     @property
@@ -389,7 +396,7 @@ class Run:
         t1 = time.perf_counter()
         actions = np.zeros((B, U + 1, ACTION_DIM))
         actions[:, :U] = act * self.scale
-        actions[:, U] = enemy_actions(self.env.world, self.env.cfg, self.direct)
+        actions[:, U] = self._enemy_now()
         t_enemy = time.perf_counter()
         nxt, rew, term, trunc, info = self.env.step(actions)
         t2 = time.perf_counter()
@@ -410,11 +417,25 @@ class Run:
         self.obs = nxt
         self.env_steps += 1
         self.world_steps += B
+        if self._enemy_pool is not None:
+            world, scen, direct = self.env.world, self.env.cfg, self.direct.copy()
+            self._next_enemy = (world, scen, direct, self._enemy_pool.submit(enemy_actions, world, scen, direct))
         t3 = time.perf_counter()
         self.timers["act"] += t1 - t0
         self.timers["enemy"] += t_enemy - t1
         self.timers["sim"] += t2 - t_enemy
         self.timers["store"] += t3 - t2
+
+    def _enemy_now(self) -> np.ndarray:
+        """[B, 2] the enemy's actions in the current worlds: the background plan when it was made for exactly these
+        worlds, scenario and enemy draws (a curriculum promotion or a reset in between makes it stale)."""
+        pending, self._next_enemy = self._next_enemy, None
+        if pending is not None:
+            world, scen, direct, future = pending
+            out = future.result()
+            if world is self.env.world and scen is self.env.cfg and np.array_equal(direct, self.direct):
+                return out
+        return enemy_actions(self.env.world, self.env.cfg, self.direct)
 
     def learn(self) -> dict[str, float]:
         cfg = self.cfg

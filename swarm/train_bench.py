@@ -1,18 +1,19 @@
 """`swarm bench train`: the from-scratch learner's throughput (`policies.fast_td3`), against the world's own step
 rate measured in the same run.
 
-Three figures, measured in alternating rounds (so drifting machine load hits all alike), medians over the rounds:
+Four figures, measured in alternating rounds (so drifting machine load hits all alike), medians over the rounds:
 - world: `BatchedPursuitEnv.step` alone with fixed zero actions (every UAV flies straight on), world-steps/s at the
   bench's number of worlds: the reference;
 - rollout: `Run.collect` as training calls it (actor forward + exploration noise + the enemy's policy + the world's
   step + the n-step replay), world-steps/s, with the share of each part;
 - learner: `FastTD3.update` on batches sampled from that replay (sampling included), samples/s = batch size x
-  updates/s.
+  updates/s;
+- the training loop: one collect and `updates_per_step` updates (`Run.learn`), world-steps/s, measured.
 Each is printed as an absolute figure and as a ratio to the world's own rate, beside the issue-20 targets on two
-cores (50,000 world-steps/s in rollouts, 100,000 samples/s through the learner) and whether they are met. The
-training loop's own rate follows from the two: one collect and `updates_per_step` updates per env step.
+cores (50,000 world-steps/s in rollouts, 100,000 samples/s through the learner) and whether they are met.
 
-    .venv/bin/swarm bench train [--worlds N] [--batch-size N] [--seconds S] [--bf16 | --no-bf16] [--json]
+    .venv/bin/swarm bench train [--worlds N] [--batch-size N] [--seconds S] [--bf16 | --no-bf16]
+        [--enemy-thread | --no-enemy-thread] [--json]
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--bf16", action=argparse.BooleanOptionalAction, default=None,
                    help="train: bfloat16 autocast in the learner and the rollout actor (default: FastTD3Config's)")
     g.add_argument("--threads", type=int, default=None, help="train: torch threads (default: FastTD3Config's)")
+    g.add_argument("--enemy-thread", action=argparse.BooleanOptionalAction, default=None,
+                   help="train: plan the enemy in a background thread during the updates (default: FastTD3Config's)")
     g.add_argument("--seed", type=int, default=0, help="train: seed of the worlds and the learner")
 
 
@@ -49,7 +52,7 @@ def _config(args):
     base = FastTD3Config()
     over = {"seed": getattr(args, "seed", 0), "learning_starts": 0}
     for name, field in (("worlds", "n_worlds"), ("batch_size", "batch_size"), ("bf16", "bf16"),
-                        ("threads", "torch_threads")):
+                        ("threads", "torch_threads"), ("enemy_thread", "enemy_thread")):
         value = getattr(args, name, None)
         if value is not None:
             over[field] = value
@@ -98,8 +101,8 @@ def run_bench_train(args: argparse.Namespace | None = None, json_out: bool | Non
     for _ in range(2):
         world_env.step(zeros)
         run.learner.update(run.replay.sample(run.rng_replay, cfg.batch_size))
-    share = seconds / (3 * rounds)
-    world_rates, rollout_rates, learner_rates, update_rates, sample_ms = [], [], [], [], []
+    share = seconds / (4 * rounds)
+    world_rates, rollout_rates, learner_rates, update_rates, sample_ms, loop_rates = [], [], [], [], [], []
     parts = {k: 0.0 for k in ("act", "enemy", "sim", "store")}
     collect_s, collect_calls = 0.0, 0
     for r in range(rounds):
@@ -124,8 +127,16 @@ def run_bench_train(args: argparse.Namespace | None = None, json_out: bool | Non
         update_rates.append(n / s)
         learner_rates.append(n * cfg.batch_size / s)
         sample_ms.append(1e3 * t_sample[0] / n)
+
+        def loop_once():                  # the training loop itself: one collect, then its updates
+            run.collect()
+            run.learn()
+
+        n, s = _timed(loop_once, share)
+        loop_rates.append(n * B / s)
         say(f"  round {r + 1}/{rounds}: world {world_rates[-1]:,.0f} world-steps/s | rollout {rollout_rates[-1]:,.0f}"
-            f" world-steps/s | learner {learner_rates[-1]:,.0f} samples/s ({update_rates[-1]:.1f} updates/s)")
+            f" world-steps/s | learner {learner_rates[-1]:,.0f} samples/s ({update_rates[-1]:.1f} updates/s)"
+            f" | training loop {loop_rates[-1]:,.0f} world-steps/s")
     world = statistics.median(world_rates)
     rollout = statistics.median(rollout_rates)
     updates = statistics.median(update_rates)
@@ -147,13 +158,17 @@ def run_bench_train(args: argparse.Namespace | None = None, json_out: bool | Non
         "rollout_without_enemy_world_steps_per_s": B * collect_calls / max(collect_s - parts["enemy"], 1e-12),
         "ratio_rollout_to_world": rollout / world,
         "ratio_learner_samples_to_world": samples / world,
-        "training_world_steps_per_s": B / per_step_s,
+        "training_world_steps_per_s": B / per_step_s,                  # from the two figures above
         "training_samples_per_s": B / per_step_s * cfg.updates_per_step * cfg.batch_size / B,
+        "loop_world_steps_per_s": statistics.median(loop_rates),       # measured: collect + learn, as training
+        "loop_samples_per_s": statistics.median(loop_rates) * cfg.updates_per_step * cfg.batch_size / B,
+        "enemy_thread": cfg.enemy_thread,
         "target_rollout_world_steps_per_s": TARGET_ROLLOUT_WORLD_STEPS_PER_S,
         "target_learner_samples_per_s": TARGET_LEARNER_SAMPLES_PER_S,
         "rollout_target_met": rollout >= TARGET_ROLLOUT_WORLD_STEPS_PER_S,
         "learner_target_met": samples >= TARGET_LEARNER_SAMPLES_PER_S,
-        "rates": {"world": world_rates, "rollout": rollout_rates, "learner_samples": learner_rates},
+        "rates": {"world": world_rates, "rollout": rollout_rates, "learner_samples": learner_rates,
+                  "loop": loop_rates},
     }
     if json_out:
         print(json.dumps(figures, indent=2))
@@ -179,5 +194,6 @@ def _print(f: dict, log) -> None:
         f"ratio {f['ratio_learner_samples_to_world']:.3f}   target {f['target_learner_samples_per_s']:,.0f}: "
         f"{yes(f['learner_target_met'])}   ({f['learner_updates_per_s']:.1f} updates/s x {f['batch_size']}, "
         f"sampling {f['learner_sample_ms']:.2f} ms of each)")
-    log(f"  training loop (from the two): {f['training_world_steps_per_s']:9,.0f} world-steps/s, "
-        f"{f['training_samples_per_s']:,.0f} samples/s")
+    log(f"  training loop (collect + {f['updates_per_step']} updates, measured): {f['loop_world_steps_per_s']:,.0f} "
+        f"world-steps/s, {f['loop_samples_per_s']:,.0f} samples/s (from the two figures above: "
+        f"{f['training_world_steps_per_s']:,.0f} world-steps/s; enemy thread {f['enemy_thread']})")

@@ -248,6 +248,27 @@ def test_same_seed_same_learner():
     assert not torch.equal(a, actor_after(1))
 
 
+def test_enemy_thread_gives_the_same_run():
+    """Planning the enemy in a background thread during the updates changes no result (also across a stale plan:
+    a curriculum promotion between collects)."""
+    from policies.fast_td3 import Run
+
+    def after(threaded):
+        run = Run(_tiny(enemy_thread=threaded, ratio_start=1.0, ratio_stop=1.2), ScenarioConfig(time_limit_s=15.0))
+        for t in range(60):
+            run.collect()
+            run.learn()
+            if t == 30:
+                assert run.advance_curriculum(1.0)        # promote_at 0.6: the env flies ratio 1.2 from here
+        return (torch.nn.utils.parameters_to_vector(run.learner.actor.parameters()).detach(), run.obs.copy(),
+                run.replay.size)
+
+    serial, threaded = after(False), after(True)
+    assert torch.equal(serial[0], threaded[0])
+    np.testing.assert_array_equal(serial[1], threaded[1])
+    assert serial[2] == threaded[2]
+
+
 def test_a_few_seconds_of_training_give_a_checkpoint_eval_loads(tmp_path):
     from policies import checkpoint as ckpt
     from sim.observe import observe
