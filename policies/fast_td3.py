@@ -105,8 +105,9 @@ class FastTD3Config:
     eval_seed: int = _h(20_000, "seed of the held-out episodes (apart from training and the 1000-1999 test seeds)")
     bf16: bool = _h(True, "updates and the collecting actor under bfloat16 autocast (CPU AVX512-BF16 or AMX: "
                           "faster matrix products; slower on CPUs without them: --no-bf16)")
-    torch_threads: int = _h(1, "torch intra-op threads (2 on the two shared cores ran 2-5x slower than 1)")
-    fused_adam: bool = _h(True, "AdamW's fused CPU kernel (same update, one pass over the parameters)")
+    torch_threads: int = _h(1, "torch intra-op threads (2 on the two shared cores ran 3-9x slower than 1)")
+    fused_adam: bool = _h(True, "AdamW's fused CPU kernel (the same AdamW step in one pass over the "
+                                     "parameters; about 7% faster updates)")
     enemy_thread: bool = _h(False, "plan the enemy's next actions in a background thread while the learner "
                                    "updates (numpy and torch release the GIL: the second core; same results)")
 
