@@ -5,7 +5,8 @@
 - PX4: custom_mode packs main mode in bits 16-23 and sub mode in bits 24-31 (OFFBOARD main 6; AUTO.LOITER main 4
   sub 3); DO_SET_MODE param2 main, param3 sub. OFFBOARD is accepted only after setpoints have streamed for more
   than 1 s at more than 2 Hz.
-Both accept SET_POSITION_TARGET_LOCAL_NED with the masks below (POSITION_TARGET_TYPEMASK bits set = ignored).
+Both accept SET_POSITION_TARGET_LOCAL_NED with the masks the bridge sends (POSITION_TARGET_TYPEMASK bits set =
+ignored; `sim.mavlink.masks`). The mode numbers are the MAVLink contract's (`sim.mavlink.modes`).
 """
 
 from __future__ import annotations
@@ -14,19 +15,8 @@ import enum
 
 from bridge.errors import UnknownAutopilot
 from bridge.wire import mavlink as M
-
-IGNORE_POS = M.POSITION_TARGET_TYPEMASK_X_IGNORE | M.POSITION_TARGET_TYPEMASK_Y_IGNORE | M.POSITION_TARGET_TYPEMASK_Z_IGNORE
-IGNORE_VEL = M.POSITION_TARGET_TYPEMASK_VX_IGNORE | M.POSITION_TARGET_TYPEMASK_VY_IGNORE | M.POSITION_TARGET_TYPEMASK_VZ_IGNORE
-IGNORE_ACC = M.POSITION_TARGET_TYPEMASK_AX_IGNORE | M.POSITION_TARGET_TYPEMASK_AY_IGNORE | M.POSITION_TARGET_TYPEMASK_AZ_IGNORE
-MASK_VELOCITY_YAW = IGNORE_POS | IGNORE_ACC | M.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE      # 0x09C7
-MASK_ACCEL_YAW_RATE = IGNORE_POS | IGNORE_VEL | M.POSITION_TARGET_TYPEMASK_YAW_IGNORE          # 0x043F
-
-COPTER_GUIDED, COPTER_LOITER = 4, 5
-PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD, PX4_SUB_AUTO_LOITER = 4, 6, 3
-COPTER_MODE_NAMES = {0: "STABILIZE", 2: "ALT_HOLD", 3: "AUTO", 4: "GUIDED", 5: "LOITER", 6: "RTL", 9: "LAND",
-                     16: "POSHOLD", 17: "BRAKE"}
-PX4_MAIN_NAMES = {1: "MANUAL", 2: "ALTCTL", 3: "POSCTL", 4: "AUTO", 5: "ACRO", 6: "OFFBOARD", 7: "STABILIZED"}
-PX4_AUTO_SUB_NAMES = {2: "TAKEOFF", 3: "LOITER", 4: "MISSION", 5: "RTL", 6: "LAND"}
+from sim.mavlink.modes import (COPTER_GUIDED, COPTER_LOITER, COPTER_MODE_NAMES, PX4_AUTO_SUB_NAMES, PX4_MAIN_AUTO,
+                               PX4_MAIN_NAMES, PX4_MAIN_OFFBOARD, PX4_SUB_AUTO_LOITER, px4_main_sub)
 
 
 class Autopilot(enum.Enum):
@@ -52,12 +42,12 @@ class Autopilot(enum.Enum):
     def in_guided(self, custom_mode: int) -> bool:
         if self is Autopilot.ARDUPILOT:
             return custom_mode == COPTER_GUIDED
-        return (custom_mode >> 16) & 0xFF == PX4_MAIN_OFFBOARD
+        return px4_main_sub(custom_mode)[0] == PX4_MAIN_OFFBOARD
 
     def mode_name(self, custom_mode: int) -> str:
         if self is Autopilot.ARDUPILOT:
             return COPTER_MODE_NAMES.get(custom_mode, f"mode {custom_mode}")
-        main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+        main, sub = px4_main_sub(custom_mode)
         name = PX4_MAIN_NAMES.get(main, f"main {main}")
         return f"{name}.{PX4_AUTO_SUB_NAMES.get(sub, sub)}" if main == PX4_MAIN_AUTO and sub else name
 

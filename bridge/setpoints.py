@@ -14,11 +14,11 @@ import enum
 
 import numpy as np
 
-from bridge.autopilot import MASK_ACCEL_YAW_RATE, MASK_VELOCITY_YAW
 from bridge.vehicle import Sample
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M
 from sim import frames
 from sim.config import ScenarioConfig
+from sim.mavlink.masks import MASK_ACCEL_YAW_RATE, MASK_VELOCITY_YAW
 
 
 class SetpointMode(enum.Enum):

@@ -14,13 +14,11 @@ from bridge.swarm_link import SwarmLink
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
 from sim import frames
 from sim.config import ScenarioConfig
+from sim.mavlink.params import LIMIT_PARAMS    # the vehicle's parameter for each scenario limit (the SITL serves them)
 
 STREAMS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
            M.MAVLINK_MSG_ID_ADSB_VEHICLE, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D, M.MAVLINK_MSG_ID_FOLLOW_TARGET)
 REQUIRED_STREAMS = (M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, M.MAVLINK_MSG_ID_ATTITUDE)
-# The vehicle's parameter for each scenario limit (the SITL serves them; real autopilots have none of them).
-LIMIT_PARAMS = {"SIM_DT": "dt_s", "SIM_SPD_MIN": "pursuer_speed_min_m_s", "SIM_SPD_MAX": "pursuer_speed_max_m_s",
-                "SIM_ACC_MAX": "accel_max_m_s2", "SIM_YAWRATE_MAX": "heading_rate_max_rad_s"}
 
 
 def await_heartbeats(link: SwarmLink, timeout_s: float) -> None:

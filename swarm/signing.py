@@ -7,6 +7,7 @@ A key is 32 secret bytes. It comes from
   derive it, so `signing key TEXT` in MAVProxy talks to a vehicle started with the same passphrase. The text is
   visible to other users of the machine in the process list: prefer a key file.
 The commands pass the bytes on (`SitlOptions(signing_key=...)`, the bridge); nothing below floor 3 reads files.
+Signing itself (the key's size, timestamps, the signed codec) is the MAVLink contract's: `sim.mavlink.signing`.
 """
 
 from __future__ import annotations
@@ -18,9 +19,8 @@ import secrets
 import stat
 from pathlib import Path
 
+from sim.mavlink.signing import KEY_BYTES
 from swarm.errors import UserError
-
-KEY_BYTES = 32
 
 
 def passphrase_key(passphrase: str) -> bytes:

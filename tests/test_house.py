@@ -10,7 +10,8 @@ as an import:
   for private names, and are reported themselves, since a child process should start with `python -m` on a public
   module.
 
-FLOORS is the one table of floors (docs/DESIGN.md; README.md's Layout shows the same). KNOWN_DEBT lists what the
+FLOORS is the one table of floors (docs/DESIGN.md; README.md's Layout shows the same). The MAVLink contract
+(`sim.mavlink`) imports nothing of the project: only pymavlink and the standard library. KNOWN_DEBT lists what the
 tree still breaks, each with its reason: it may only shrink. The test fails on a violation not in the list, and on
 a listed entry that no longer occurs, so the list stays honest.
 """
@@ -27,10 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # (package, floor, what lives there). A module belongs to the longest package that prefixes its name. Imports point
 # down a floor, or stay inside their package; SIDEWAYS names the imports allowed between packages of one floor.
-# The MAVLink contract of docs/DESIGN.md (floor 1.5, below sim/sitl and bridge/) gets its row when it has a home.
+# The pure game (`sim` at floor 1) thus never imports the MAVLink contract (`sim.mavlink`, floor 1.5): that would
+# point up a floor; the contract itself imports nothing of the project (CONTRACT below).
 FLOORS = (
     ("sim", 1, "the pursuit game and the task: pure, batched, deterministic per seed"),
     ("logs", 1, "MCAP writer/reader and the Rerun sink"),
+    ("sim.mavlink", 1.5, "the MAVLink contract: dialect, codec, modes, masks, SIM_* table, signing"),
     ("sim.sitl", 2, "each simulated UAV served as a MAVLink vehicle"),
     ("policies", 2, "scripted baselines, networks, TD3 / GA-TD3 / GM-TD3, checkpoints"),
     ("bridge", 2, "MAVLink telemetry -> world snapshot -> sim's observe() -> actor -> setpoints"),
@@ -38,6 +41,7 @@ FLOORS = (
 )
 SIDEWAYS = {("logs", "sim"): "a log frame is made of the world's arrays"}
 PURE = "sim"                                   # the package that may not do I/O
+CONTRACT = "sim.mavlink"                       # imports only pymavlink and the standard library
 IO_MODULES = {"socket", "select", "selectors", "asyncio", "threading", "multiprocessing", "subprocess", "time"}
 
 # What the tree breaks today. Keys are the messages `violations()` gives; each must still occur.
@@ -205,7 +209,8 @@ def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
     return sorted(out)
 
 
-def violations(root: Path = ROOT, floors=FLOORS, sideways=SIDEWAYS, pure: str = PURE) -> set[str]:
+def violations(root: Path = ROOT, floors=FLOORS, sideways=SIDEWAYS, pure: str = PURE,
+               contract: str = CONTRACT) -> set[str]:
     """Every break of the house under `root`, one message each."""
     tops = tuple(dict.fromkeys(p.split(".")[0] for p, _, _ in floors))
     files = modules(root, tops)
@@ -231,6 +236,8 @@ def violations(root: Path = ROOT, floors=FLOORS, sideways=SIDEWAYS, pure: str = 
                     found.add(f"sideways: {source} imports {imp.target}{note}")
             if imp.name is not None and _private(imp.name) and imp.target != source:
                 found.add(f"private: {source} imports {imp.target}.{imp.name}{note}")
+            if src_pkg and src_pkg[0] == contract and dst_pkg and dst_pkg[0] != contract:
+                found.add(f"contract: {source} imports {imp.target}{note}")
         for name in private_attributes(source, tree, known):
             found.add(f"private: {source} reads {name}")
         if src_pkg and src_pkg[0] == pure:
@@ -258,6 +265,12 @@ def test_known_debt_still_occurs():
 def test_every_module_has_a_floor():
     tops = tuple(dict.fromkeys(p.split(".")[0] for p, _, _ in FLOORS))
     assert all(package_of(m) for m in modules(ROOT, tops))
+
+
+def test_the_pure_game_never_imports_the_mavlink_contract():
+    assert package_of("sim.mavlink.wire") == ("sim.mavlink", 1.5) and package_of("sim.step") == ("sim", 1)
+    assert package_of(CONTRACT)[1] > package_of(PURE)[1] and \
+        all(package_of(CONTRACT)[1] < f for p, f, _ in FLOORS if p in ("sim.sitl", "bridge"))
 
 
 def test_readme_layout_matches_the_floor_table():
@@ -303,6 +316,22 @@ FLOORS_OF_PLANT = (("low", 1, "bottom"), ("high", 2, "top"))
 def test_the_checker_fails_on_a_planted_violation(tmp_path, files, expected):
     root = _plant(tmp_path, {"low/__init__.py": "", "high/__init__.py": "", **files})
     assert expected in violations(root, FLOORS_OF_PLANT, {}, pure="")
+
+
+# the real floors, planted: the pure game importing the contract, the contract importing the game or the SITL
+@pytest.mark.parametrize("files, expected", [
+    ({"sim/step.py": "from sim.mavlink.wire import mavlink\n"},
+     "up: sim.step (floor 1) imports sim.mavlink.wire (floor 1.5)"),
+    ({"sim/step.py": "def f():\n    import sim.mavlink\n"}, "up: sim.step (floor 1) imports sim.mavlink (floor 1.5)"),
+    ({"sim/mavlink/wire.py": "from sim.sitl.link import Link\n"},
+     "up: sim.mavlink.wire (floor 1.5) imports sim.sitl.link (floor 2)"),
+    ({"sim/mavlink/wire.py": "from sim import frames\n"}, "contract: sim.mavlink.wire imports sim.frames"),
+])
+def test_the_checker_keeps_the_contract_apart(tmp_path, files, expected):
+    base = {"sim/__init__.py": "", "sim/frames.py": "", "sim/step.py": "", "sim/mavlink/__init__.py": "",
+            "sim/mavlink/wire.py": "", "sim/sitl/__init__.py": "", "sim/sitl/link.py": "",
+            "bridge/__init__.py": "", "logs/__init__.py": "", "policies/__init__.py": "", "swarm/__init__.py": ""}
+    assert expected in violations(_plant(tmp_path, {**base, **files}))
 
 
 def test_the_checker_passes_a_tree_that_points_down(tmp_path):

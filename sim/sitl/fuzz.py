@@ -27,9 +27,9 @@ import traceback
 from dataclasses import dataclass, field
 
 from sim.config import ScenarioConfig
+from sim.mavlink.signing import signing_timestamp
 from sim.sitl import fuzz_frames as ff
 from sim.sitl.server import Sitl, SitlOptions
-from sim.sitl.signing import signing_timestamp
 from sim.sitl.telemetry import STREAMABLE
 from sim.sitl.wire import mavlink
 

@@ -31,9 +31,9 @@ import random
 import struct
 from dataclasses import dataclass, field
 
+from sim.mavlink.signing import signing_timestamp
 from sim.sitl.commands import FORCE_ARM_MAGIC
 from sim.sitl.commands import _COMMANDS as HANDLED_COMMANDS
-from sim.sitl.signing import signing_timestamp
 from sim.sitl.streams import STREAM_GROUPS
 from sim.sitl.telemetry import STREAMABLE
 from sim.sitl.vehicle import _HANDLERS as HANDLED_MESSAGES

@@ -11,7 +11,8 @@ from __future__ import annotations
 import collections
 import socket
 
-from sim.sitl.signing import VehicleSigning, is_signature_refusal, is_signed_frame
+from sim.mavlink.signing import is_signature_refusal, is_signed_frame
+from sim.sitl.signing import VehicleSigning
 from sim.sitl.streams import StreamTable
 from sim.sitl.wire import is_bad_frame, is_unknown_message, new_codec
 

@@ -4,6 +4,7 @@ The SITL has one set of behaviours (`FlightMode`) and two ways to announce them:
 - ArduPilot copter (`Flavor.ARDUPILOT`): custom_mode is the Copter mode number (GUIDED = 4, LOITER = 5, RTL = 6).
 - PX4 (`Flavor.PX4`): custom_mode packs main mode in bits 16-23 and sub mode in bits 24-31
   (OFFBOARD = main 6; AUTO.LOITER = main 4 sub 3; AUTO.RTL = main 4 sub 5; STABILIZED = main 7).
+The numbers and the PX4 encoding are the MAVLink contract's (`sim.mavlink.modes`), shared with the bridge.
 GUIDED (ArduPilot) and OFFBOARD (PX4) are the same behaviour here: fly the last external setpoint.
 """
 
@@ -11,6 +12,9 @@ from __future__ import annotations
 
 import enum
 
+from sim.mavlink.modes import (COPTER_GUIDED, COPTER_LOITER, COPTER_RTL, COPTER_STABILIZE, PX4_MAIN_AUTO,
+                               PX4_MAIN_OFFBOARD, PX4_MAIN_POSCTL, PX4_MAIN_STABILIZED, PX4_SUB_AUTO_LOITER,
+                               PX4_SUB_AUTO_RTL, px4_custom_mode, px4_main_sub)
 from sim.sitl.wire import mavlink
 
 
@@ -33,26 +37,20 @@ class FlightMode(enum.Enum):
 
 
 ARDUPILOT_COPTER_MODES: dict[FlightMode, int] = {
-    FlightMode.STABILIZE: mavlink.COPTER_MODE_STABILIZE,
-    FlightMode.GUIDED: mavlink.COPTER_MODE_GUIDED,
-    FlightMode.LOITER: mavlink.COPTER_MODE_LOITER,
-    FlightMode.RTL: mavlink.COPTER_MODE_RTL,
+    FlightMode.STABILIZE: COPTER_STABILIZE,
+    FlightMode.GUIDED: COPTER_GUIDED,
+    FlightMode.LOITER: COPTER_LOITER,
+    FlightMode.RTL: COPTER_RTL,
 }
 # Copter modes we accept as synonyms of our hold (the vehicle circles instead of hovering).
 ARDUPILOT_HOLD_SYNONYMS = {mavlink.COPTER_MODE_BRAKE, mavlink.COPTER_MODE_POSHOLD, mavlink.COPTER_MODE_CIRCLE}
 
-PX4_MAIN_AUTO, PX4_MAIN_OFFBOARD, PX4_MAIN_STABILIZED, PX4_MAIN_POSCTL = 4, 6, 7, 3
-PX4_SUB_AUTO_LOITER, PX4_SUB_AUTO_RTL = 3, 5
 PX4_MODES: dict[FlightMode, tuple[int, int]] = {   # (main, sub)
     FlightMode.STABILIZE: (PX4_MAIN_STABILIZED, 0),
     FlightMode.GUIDED: (PX4_MAIN_OFFBOARD, 0),
     FlightMode.LOITER: (PX4_MAIN_AUTO, PX4_SUB_AUTO_LOITER),
     FlightMode.RTL: (PX4_MAIN_AUTO, PX4_SUB_AUTO_RTL),
 }
-
-
-def px4_custom_mode(main: int, sub: int = 0) -> int:
-    return (main << 16) | (sub << 24)
 
 
 def custom_mode_of(flavor: Flavor, mode: FlightMode) -> int:
@@ -83,7 +81,7 @@ def mode_from_custom(flavor: Flavor, custom_mode: int) -> FlightMode | None:
             if number == custom_mode:
                 return mode
         return None
-    main, sub = (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
+    main, sub = px4_main_sub(custom_mode)
     if main == PX4_MAIN_POSCTL:
         return FlightMode.LOITER  # position control with sticks centred is a hold
     for mode, (m, s) in PX4_MODES.items():

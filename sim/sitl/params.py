@@ -6,9 +6,10 @@ range, is refused: the vehicle answers with the unchanged PARAM_VALUE, as ArduPi
 Integer parameters travel as the float of their value (ArduPilot's encoding) with an INT param_type.
 
 Names: what each autopilot calls a thing the SITL models lives here once (`ParamNames`, by flavour); the SIM_*
-limits are the project's own names under both (the bridge reads them). The fence as ArduPilot describes it
-(FENCE_ENABLE / FENCE_TYPE / FENCE_ACTION / FENCE_RADIUS) or PX4 (GF_ACTION / GF_MAX_HOR_DIST), and PX4's own
-limit names (MPC_XY_VEL_MAX, MPC_ACC_HOR_MAX, MPC_YAWRAUTO_MAX), are read-only reports of the world.
+limits are the project's own names under both, from the MAVLink contract's table (`sim.mavlink.params`, which
+the bridge reads too). The fence as ArduPilot describes it (FENCE_ENABLE / FENCE_TYPE / FENCE_ACTION /
+FENCE_RADIUS) or PX4 (GF_ACTION / GF_MAX_HOR_DIST), and PX4's own limit names (MPC_XY_VEL_MAX, MPC_ACC_HOR_MAX,
+MPC_YAWRAUTO_MAX), are read-only reports of the world.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import math
 from dataclasses import dataclass
 
 from sim.config import ScenarioConfig
+from sim.mavlink.params import LIMIT_PARAM_DOCS, LIMIT_PARAMS, PA_RADIUS_PARAM
 from sim.sitl.modes import Flavor
 from sim.sitl.wire import mavlink
 
@@ -72,14 +74,13 @@ def default_params(cfg: ScenarioConfig, sysid: int, n_fence: int = 0, n_rally: i
               "s without a GUIDED (OFFBOARD) setpoint before the vehicle holds"),
         Param("ADSB_RATE", ADSB_RATE_DEFAULT_HZ, False, True, 0.0, 50.0,
               "Hz of ADSB_VEHICLE reports of the enemy on every link (0: only when requested)"),
-        Param("SIM_DT", cfg.dt_s, False, False, 0.0, 1e9, "s per world step"),
-        Param("SIM_SPD_MIN", cfg.pursuer_speed_min_m_s, False, False, 0.0, 1e9, "m/s minimum flying speed"),
-        Param("SIM_SPD_MAX", cfg.pursuer_speed_max_m_s, False, False, 0.0, 1e9, "m/s maximum speed"),
-        Param("SIM_ACC_MAX", cfg.accel_max_m_s2, False, False, 0.0, 1e9, "m/s^2 linear acceleration limit"),
-        Param("SIM_YAWRATE_MAX", cfg.heading_rate_max_rad_s, False, False, 0.0, 1e9, "rad/s turn-rate limit"),
+    ] + [
+        Param(name, getattr(cfg, fld), False, False, 0.0, 1e9, LIMIT_PARAM_DOCS[name])
+        for name, fld in LIMIT_PARAMS.items()
+    ] + [
         Param("FENCE_TOTAL", n_fence, True, False, 0, 1e9, "fence items (NFZ exclusion circles)"),
         Param("RALLY_TOTAL", n_rally, True, False, 0, 1e9, "rally points (the protected asset)"),
-        Param("SIM_PA_RADIUS", pa_radius_m, False, False, 0.0, 1e9, "m radius of the protected asset (rally point 0)"),
+        Param(PA_RADIUS_PARAM, pa_radius_m, False, False, 0.0, 1e9, "m radius of the protected asset (rally point 0)"),
     ] + (_ardupilot_params() if flavor is Flavor.ARDUPILOT else _px4_params(cfg))
 
 
@@ -112,7 +113,7 @@ def episode_values(flavor: Flavor, cfg: ScenarioConfig, home_enu_m: tuple[float,
                    n_rally: int, pa_radius_m: float) -> dict[str, float]:
     """The read-only values that change with each episode's world (home is the vehicle's spawn point, ENU m from
     the battlefield's south-west corner)."""
-    values = {"FENCE_TOTAL": n_fence, "RALLY_TOTAL": n_rally, "SIM_PA_RADIUS": pa_radius_m}
+    values = {"FENCE_TOTAL": n_fence, "RALLY_TOTAL": n_rally, PA_RADIUS_PARAM: pa_radius_m}
     if flavor is Flavor.ARDUPILOT:
         x_m, y_m = home_enu_m
         values["FENCE_RADIUS"] = max(0.0, min(x_m, cfg.width_m - x_m, y_m, cfg.height_m - y_m))

@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.mavlink.signing import check_key
 from sim.scenario import sample_worlds
 from sim.sitl.air import Air, AirOptions
 from sim.sitl.clock import LockstepClock, RealTimeClock
@@ -32,7 +33,7 @@ from sim.sitl.geo import Origin
 from sim.sitl.link import TcpLink, UdpLink
 from sim.sitl.modes import Flavor
 from sim.sitl.params import episode_values
-from sim.sitl.signing import VehicleSigning, check_key
+from sim.sitl.signing import VehicleSigning
 from sim.sitl.vehicle import Kinematics, Vehicle, VehicleSetup
 from sim.sitl.wire import mavlink
 from sim.world import Outcome, World

@@ -1,7 +1,7 @@
 """SET_POSITION_TARGET_* in, world actions out: how an external setpoint becomes (a_v, heading rate).
 
 Accepted type masks are the ones ArduPilot Copter accepts in GUIDED without a position target
-(POSITION_TARGET_TYPEMASK bits; position and z are always ignored, the world is 2D):
+(POSITION_TARGET_TYPEMASK bits, `sim.mavlink.masks`; position and z are always ignored, the world is 2D):
 
 | name                  | mask (hex) | fields used                         |
 |-----------------------|------------|-------------------------------------|
@@ -35,18 +35,10 @@ import math
 from dataclasses import dataclass
 
 from sim import frames
+from sim.mavlink.masks import IGNORE_ACC_XY, IGNORE_POS_XY, IGNORE_VEL_XY, IGNORE_YAW, IGNORE_YAW_RATE
+from sim.mavlink.masks import (MASK_ACCEL, MASK_ACCEL_YAW, MASK_ACCEL_YAW_RATE,  # noqa: F401 - the table's masks
+                               MASK_VELOCITY, MASK_VELOCITY_YAW, MASK_VELOCITY_YAW_RATE)
 from sim.sitl.wire import mavlink
-
-IGNORE_POS = 0b000000111
-IGNORE_VEL = 0b000111000
-IGNORE_ACC = 0b111000000
-IGNORE_POS_XY, IGNORE_VEL_XY, IGNORE_ACC_XY = 0b000000011, 0b000011000, 0b011000000
-IGNORE_YAW = mavlink.POSITION_TARGET_TYPEMASK_YAW_IGNORE
-IGNORE_YAW_RATE = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
-
-MASK_VELOCITY_YAW = IGNORE_POS | IGNORE_ACC | IGNORE_YAW_RATE              # 0x09C7
-MASK_VELOCITY_YAW_RATE = IGNORE_POS | IGNORE_ACC | IGNORE_YAW              # 0x05C7
-MASK_ACCEL_YAW_RATE = IGNORE_POS | IGNORE_VEL | IGNORE_YAW                 # 0x043F
 
 # Sanity bounds (project choice): a setpoint beyond them is refused and counted, not clipped; values within
 # them but beyond the world's limits are clipped by `step`, as in training.
@@ -171,7 +163,3 @@ def goto_action(pos_enu_m, speed_m_s: float, heading_enu_rad: float, target_enu_
     """Fly toward a point at a commanded speed (RTL)."""
     bearing = math.atan2(target_enu_m[1] - pos_enu_m[1], target_enu_m[0] - pos_enu_m[0])
     return (speed_cmd_m_s - speed_m_s) / dt_s, float(frames.wrap_pi(bearing - heading_enu_rad)) / dt_s
-
-
-MASK_VELOCITY = IGNORE_POS | IGNORE_ACC | IGNORE_YAW | IGNORE_YAW_RATE     # 0x0DC7
-MASK_ACCEL = IGNORE_POS | IGNORE_VEL | IGNORE_YAW | IGNORE_YAW_RATE        # 0x0C3F

@@ -1,4 +1,4 @@
-"""The MAVLink wire: one dialect (MAVLink 2, ardupilotmega, a superset of common) and one codec per link.
+"""The SITL's MAVLink wire: the contract's (`sim.mavlink.wire`), under the names `sim.sitl` modules import.
 
 Every module in `sim.sitl` speaks MAVLink through this one import so that message classes and constants come
 from a single generated dialect, whatever the `MAVLINK20` / `MAVLINK_DIALECT` environment variables say.
@@ -6,32 +6,8 @@ from a single generated dialect, whatever the `MAVLINK20` / `MAVLINK_DIALECT` en
 
 from __future__ import annotations
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from sim.mavlink.wire import (AUTOPILOT_COMPONENT_ID, FLOAT32_MAX, is_bad_frame, is_unknown_message, mavlink,
+                              new_codec, text_field)
 
-AUTOPILOT_COMPONENT_ID = 1       # MAV_COMP_ID_AUTOPILOT1
-FLOAT32_MAX = 3.4028234663852886e38
-
-
-def new_codec(sysid: int, compid: int = AUTOPILOT_COMPONENT_ID) -> mavlink.MAVLink:
-    """A framer/parser for one link: packs with this sysid/compid and its own sequence numbers; bad frames
-    come back from `parse_buffer` as `MAVLink_bad_data` instead of raising."""
-    codec = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
-    codec.robust_parsing = True
-    return codec
-
-
-def is_bad_frame(msg: mavlink.MAVLink_message) -> bool:
-    """A frame that failed to decode (CRC, length, garbage)."""
-    return isinstance(msg, mavlink.MAVLink_bad_data)
-
-
-def is_unknown_message(msg: mavlink.MAVLink_message) -> bool:
-    """A well-framed message whose id this dialect does not know."""
-    return isinstance(msg, mavlink.MAVLink_unknown)
-
-
-def text_field(value: str | bytes) -> str:
-    """A MAVLink char[] field as a str (pymavlink gives str or bytes depending on version)."""
-    if isinstance(value, bytes):
-        value = value.decode("ascii", errors="replace")
-    return value.split("\x00", 1)[0]
+__all__ = ["AUTOPILOT_COMPONENT_ID", "FLOAT32_MAX", "is_bad_frame", "is_unknown_message", "mavlink", "new_codec",
+           "text_field"]

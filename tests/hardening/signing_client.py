@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim.sitl.signing import signing_timestamp
+from sim.mavlink.signing import signing_timestamp
 from tests.sitl.client import Client
 
 
