@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import sys
 from pathlib import Path
 
 import pytest
@@ -42,6 +43,7 @@ FLOORS = (
 SIDEWAYS = {("logs", "sim"): "a log frame is made of the world's arrays"}
 PURE = "sim"                                   # the package that may not do I/O
 CONTRACT = "sim.mavlink"                       # imports only pymavlink and the standard library
+CONTRACT_MAY_IMPORT = {"pymavlink"}             # besides the standard library
 IO_MODULES = {"socket", "select", "selectors", "asyncio", "threading", "multiprocessing", "subprocess", "time"}
 
 # What the tree breaks today. Keys are the messages `violations()` gives; each must still occur.
@@ -240,6 +242,14 @@ def violations(root: Path = ROOT, floors=FLOORS, sideways=SIDEWAYS, pure: str = 
                 found.add(f"contract: {source} imports {imp.target}{note}")
         for name in private_attributes(source, tree, known):
             found.add(f"private: {source} reads {name}")
+        if src_pkg and src_pkg[0] == contract:
+            for node in ast.walk(tree):
+                names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                    [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else []
+                for name in names:
+                    top = name.split(".")[0]
+                    if top not in CONTRACT_MAY_IMPORT and top not in sys.stdlib_module_names and top not in tops:
+                        found.add(f"contract: {source} imports {top}")
         if src_pkg and src_pkg[0] == pure:
             for node in ast.walk(tree):
                 names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
@@ -326,6 +336,7 @@ def test_the_checker_fails_on_a_planted_violation(tmp_path, files, expected):
     ({"sim/mavlink/wire.py": "from sim.sitl.link import Link\n"},
      "up: sim.mavlink.wire (floor 1.5) imports sim.sitl.link (floor 2)"),
     ({"sim/mavlink/wire.py": "from sim import frames\n"}, "contract: sim.mavlink.wire imports sim.frames"),
+    ({"sim/mavlink/wire.py": "import numpy as np\n"}, "contract: sim.mavlink.wire imports numpy"),
 ])
 def test_the_checker_keeps_the_contract_apart(tmp_path, files, expected):
     base = {"sim/__init__.py": "", "sim/frames.py": "", "sim/step.py": "", "sim/mavlink/__init__.py": "",
