@@ -32,6 +32,12 @@ is an optional extra wall-clock cap (a run it stops is not reproducible, and its
 
     python -m policies.gm_td3 --config policies/pretrained/gm_td3_scratch.toml --out runs/gm-scratch
     swarm eval --pursuers runs/gm-scratch/pursuer.pt --evader scripted --speed-ratio 1.4 --episodes 200 --seed 1000
+
+Measured (2026-12-19, shared 2-core AMD EPYC, torch 1 thread; docs/notebook/2026-12-19-gm-td3-scratch.md): the
+committed config, seed 0, 8400 env steps in 26.5 min, gives 68.5% [61.8, 74.5] captured at ratio 1.4 and 13.0% at
+ratio 2 against the scripted enemy (the eval above, 200 episodes) and 9.0% against the suite's worst member (the
+planning attacker) at 1.4. `--population-size 0` at the same budget: 71.0% at 1.4 (paired p = 0.65) and 4.5% at 2
+(p = 0.005). The MMD-trained half of the population captured 0-9% nearly every generation.
 """
 
 from __future__ import annotations
