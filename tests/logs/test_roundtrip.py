@@ -2,6 +2,7 @@
 
 import json
 
+import jsonschema
 import numpy as np
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.reader import make_reader
@@ -9,8 +10,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mav
 
 from logs import schemas as S
 from logs.frame import WorldFrame
-from logs.jsonschema_lite import check
 from logs.reader import open_run
+
+
+def _problem(value, schema: dict) -> str | None:
+    """The first way `value` breaks `schema` (by the JSON Schema validator its $schema names), or None."""
+    validator = jsonschema.validators.validator_for(schema, default=jsonschema.Draft202012Validator)
+    validator.check_schema(schema)
+    error = next(iter(validator(schema).iter_errors(value)), None)
+    return None if error is None else f"{error.json_path}: {error.message}"
 
 
 def _proto_class(schema):
@@ -33,7 +41,7 @@ def test_every_channel_validates_against_its_schema(demo_run):
             assert channel.metadata["schema_version"] == str(S.LOG_SCHEMA_VERSION)
             if channel.message_encoding == "json":
                 assert schema.encoding == "jsonschema"
-                problem = check(json.loads(message.data), json.loads(schema.data))
+                problem = _problem(json.loads(message.data), json.loads(schema.data))
                 assert problem is None, f"{channel.topic}: {problem}"
             elif channel.message_encoding == "protobuf":
                 cls = classes.setdefault(schema.id, _proto_class(schema))
@@ -91,3 +99,12 @@ def test_events_are_logged(demo_run):
     assert any(k in ("captured", "breached", "timeout", "evader_lost") for k in kinds)
     links = [m.decoded["kind"] for m in open_run(demo_run).messages({S.T_LINK_EVENTS})]
     assert links == ["lost", "recovered"]
+
+
+def test_every_log_schema_is_a_valid_json_schema():
+    """Each of the log's JSON schemas is well formed for the validator its $schema names (the reference one)."""
+    assert len(S.JSON_SCHEMAS) >= 10
+    for name, schema in S.JSON_SCHEMAS.items():
+        validator = jsonschema.validators.validator_for(schema, default=jsonschema.Draft202012Validator)
+        validator.check_schema(schema)
+        assert _problem({}, schema) is not None or not schema.get("required"), name
