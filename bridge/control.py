@@ -14,7 +14,7 @@ until it comes back.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field, fields
 from typing import Callable
 
 import numpy as np
@@ -88,7 +88,7 @@ class ControlLoop:
         self._last_tick_ms = -1
         self._pending_ms, self._pending_wall = -1, 0.0
         self._last_late_say = -1e9
-        self._setpoint_names: dict[tuple, tuple] = {}   # a target's fields -> the logged names (one tuple each)
+        self._setpoint_names: dict[type, tuple] = {}    # a target's class -> the logged names (one tuple each)
 
     # -- the loop -------------------------------------------------------------------------------------------
     def run(self) -> ControlReport:
@@ -276,15 +276,14 @@ class ControlLoop:
         return actions
 
     def _log(self, world, actions, targets, t_ms: int) -> None:
-        mask = float(setpoints.MASK_VELOCITY_YAW if self.opt.mode is SetpointMode.VELOCITY
-                     else setpoints.MASK_ACCEL_YAW_RATE)
-        names, time_s, log_setpoint = None, t_ms / 1000, self.log.log_setpoint_values
-        for sysid, target in targets.items():      # one mode: every target has the same fields
-            if names is None:
-                names = self._setpoint_names.get(tuple(target))
-                if names is None:
-                    names = self._setpoint_names[tuple(target)] = (*target, "type_mask")
-            log_setpoint(sysid, "SET_POSITION_TARGET_LOCAL_NED", names, (*target.values(), mask), time_s)
+        time_s, log_setpoint = t_ms / 1000, self.log.log_setpoint_values
+        for sysid, target in targets.items():
+            kind = type(target)
+            names = self._setpoint_names.get(kind)
+            if names is None:                       # the logged names: the target's fields, then the mask
+                names = self._setpoint_names[kind] = (*(f.name for f in fields(target)), "type_mask")
+            log_setpoint(sysid, "SET_POSITION_TARGET_LOCAL_NED", names,
+                         (*astuple(target), float(setpoints.type_mask(target))), time_s)
         self.log.log_world(world, self.cfg, sim_time_s=float(world.step[0]) * self.cfg.dt_s,
                            obs=self.log.OBSERVE, actions=actions)
 

@@ -21,9 +21,6 @@ from sim.config import ScenarioConfig
 from sim.world import World, build_world
 
 
-COURSE_MIN_SPEED_M_S = 0.1   # slower than this, the heading comes from the yaw (a course from noise means nothing)
-
-
 class Snapshot:
     def __init__(self, cfg: ScenarioConfig, n_vehicles: int):
         U = cfg.n_pursuers_max
@@ -51,20 +48,14 @@ class Snapshot:
     def _team_world(self, team: list[int], samples, alive, enemy: EnemyEstimate, field: Field, step: int) -> World:
         n = len(team)
         pos_ned = np.zeros((n, 2))
-        vel_ned = np.zeros((n, 2))
-        yaw_ned = np.zeros(n)
+        speed = np.zeros(n)
+        heading = np.zeros(n)
         ok = np.zeros(n, bool)
         for j, k in enumerate(team):
             s = samples[k]
-            if s is not None:
-                pos_ned[j], vel_ned[j], yaw_ned[j], ok[j] = s.pos_ned_m, s.vel_ned_m_s, s.yaw_ned_rad, alive[k]
-        speed = np.hypot(vel_ned[:, 0], vel_ned[:, 1])
-        # heading = the course over the ground where the UAV moves: the point mass of eq. 2 moves along its
-        # heading, and a real vehicle in a wind points its nose off its track (yaw where it barely moves)
-        vel_enu = frames.ned_to_enu(vel_ned)
-        heading = np.where(speed > COURSE_MIN_SPEED_M_S, np.arctan2(vel_enu[:, 1], vel_enu[:, 0]),
-                           frames.yaw_ned_to_heading_enu(yaw_ned))
+            if s is not None:   # heading: the course over the ground (`Sample.heading_enu_rad`)
+                pos_ned[j], speed[j], heading[j], ok[j] = s.pos_ned_m, s.speed_m_s, s.heading_enu_rad, alive[k]
         return build_world(
-            self.cfg, frames.ned_to_enu(pos_ned), speed, heading, enemy.pos_enu_m, enemy.speed_m_s, enemy.heading_enu_rad,
-            field.pa_center_enu_m, field.pa_radius_m, field.nfz_center_enu_m, field.nfz_radius_m,
+            self.cfg, frames.ned_to_enu(pos_ned), speed, heading, enemy.pos_enu_m, enemy.speed_m_s,
+            enemy.heading_enu_rad, field.pa_center_enu_m, field.pa_radius_m, field.nfz_center_enu_m, field.nfz_radius_m,
             pursuer_alive=ok, step=step)

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from bridge.autopilot import Autopilot
 from bridge.placement import Placement, Source
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
+from sim import frames
 
 REPLY_TYPES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "PARAM_VALUE",
                          "GPS_GLOBAL_ORIGIN", "HOME_POSITION", "AUTOPILOT_VERSION"})
@@ -34,6 +35,16 @@ class Sample:
     def speed_m_s(self) -> float:
         return math.hypot(*self.vel_ned_m_s)
 
+    @property
+    def heading_enu_rad(self) -> float:
+        """The heading eq. 2's point mass has: the course over the ground where it moves (a real vehicle in a
+        wind points its nose off its track), the yaw where it barely moves (a course from noise means nothing)."""
+        if self.speed_m_s > COURSE_MIN_SPEED_M_S:
+            return math.atan2(self.vel_ned_m_s[0], self.vel_ned_m_s[1])     # ENU: atan2(north, east)
+        return float(frames.yaw_ned_to_heading_enu(self.yaw_ned_rad))
+
+
+COURSE_MIN_SPEED_M_S = 0.1   # slower than this, a sample's heading is its yaw
 
 _STATE_FIELDS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("yaw",)}
 

@@ -43,6 +43,15 @@ def check_actions(world: World, actions: np.ndarray) -> None:
                           f"({int(bad.sum())} bad action(s) in all)")
 
 
+def clip_actions(actions, cfg: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(accel, heading rate) of actions [..., 2] clipped to +-accel_max_m_s2 and +-heading_rate_max_rad_s: the
+    limits every consumer of an action applies (the step, the bridge's setpoints)."""
+    actions = np.asarray(actions, dtype=np.float64)
+    accel = np.minimum(np.maximum(actions[..., 0], -cfg.accel_max_m_s2), cfg.accel_max_m_s2)
+    rate = np.minimum(np.maximum(actions[..., 1], -cfg.heading_rate_max_rad_s), cfg.heading_rate_max_rad_s)
+    return accel, rate
+
+
 def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World, StepResult]:
     """Advance every running world one step of `cfg.dt_s`.
 
@@ -53,8 +62,7 @@ def step(world: World, actions: np.ndarray, cfg: ScenarioConfig) -> tuple[World,
     check_actions(world, actions)
     active = world.outcome == 0
     moving = world.alive & active[:, None]
-    accel = np.minimum(np.maximum(actions[..., 0], -cfg.accel_max_m_s2), cfg.accel_max_m_s2)
-    rate = np.minimum(np.maximum(actions[..., 1], -cfg.heading_rate_max_rad_s), cfg.heading_rate_max_rad_s)
+    accel, rate = clip_actions(actions, cfg)
     v_min, v_max = speed_limits(cfg, world.n_agents)
     pos, speed, heading = integrate(world.pos_m, world.speed_m_s, world.heading_rad, accel, rate, cfg.dt_s,
                                     v_min, v_max)

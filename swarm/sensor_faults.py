@@ -104,8 +104,15 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, condit
     sitl.stop()
     thread.join(5)
     ep = sitl.episode
-    outcome = sitl.episodes_done[0][1].name if sitl.episodes_done else ("ERROR" if error else "UNFINISHED")
     ctl = report.control if report is not None else None
+    if sitl.episodes_done:
+        outcome = sitl.episodes_done[0][1].name
+    elif error:
+        outcome = "ERROR"
+    elif ctl is not None and ctl.ended == "every vehicle lost":
+        outcome = "PURSUERS_LOST"      # the game goes on without pursuers; the bridge has nothing left to fly
+    else:
+        outcome = "UNFINISHED"
     return SensorEpisode(condition, k, outcome, int(ep.world.step[0]), n, int(n - ep.world.alive[0, :-1].sum()),
                          ctl.ticks if ctl else 0, ctl.missed_ticks if ctl else 0, time.monotonic() - start,
                          ctl.ended if ctl else "", error, dict(sitl.air.counters) if sitl.air else {})
