@@ -10,6 +10,11 @@ population's `validation_candidates` fittest, the one that captures most on vali
 training speed ratio; `validation_rule`), `pursuer_td3.pt`, `pursuer_elite.pt`, `pursuer_rank2.pt`, ...,
 `evader.pt` (co-trained enemy). The config keys (TOML tables [train], [td3], [evo], [imitation], [scenario]) are
 documented in policies/config.py; policies/pretrained/gm_td3.toml is the shipped one.
+
+    swarm train --config policies/pretrained/gm_td3_scratch.toml   # GM-TD3 from a random start (policies/gm_td3.py)
+
+A config with [gm] / [fast] tables trains GM-TD3 on the FastTD3 core from a random start instead
+(`policies.gm_td3`; the budget is env steps, so the same config, seed and CPU kind give the same actor).
 """
 
 from __future__ import annotations
@@ -40,7 +45,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="run folder (default runs/<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
-                   help="TOML training config ([train], [td3], [evo], [scenario] tables)")
+                   help="TOML training config ([train], [td3], [evo], [scenario] tables; or [gm], [fast], [evo]: "
+                        "GM-TD3 from a random start, policies/gm_td3.py)")
     p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
                    help="scenario TOML (its keys and [layout]); replaces the config's [scenario] table")
     p.add_argument("--evader", metavar="SPEC",
@@ -97,11 +103,64 @@ def check_files(cfg, out: Path | None, resume: bool) -> None:
             raise UserError(f"{key} {spec}: no such checkpoint file {str(path)!r}")
 
 
+def is_scratch_config(path) -> bool:
+    """Whether a --config is a from-scratch GM-TD3 config ([gm] / [fast] tables, `policies.gm_td3`) rather than a
+    `policies.config.TrainConfig` one ([train], [td3], [evo], ...)."""
+    import tomllib
+
+    try:
+        tables = set(tomllib.loads(Path(path).read_text()))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False        # TrainConfig.load reports what is wrong with the file
+    return bool(tables & {"gm", "fast"})
+
+
+def run_scratch(args: argparse.Namespace) -> int:
+    """GM-TD3 from a random start on the FastTD3 core (`policies.gm_td3.train`), from a [gm] / [fast] / [evo]
+    config such as policies/pretrained/gm_td3_scratch.toml: same config, seed and CPU kind, same actor."""
+    from sim.config import ConfigError
+    from swarm.cli import UserError
+
+    given = {"--algo": args.algo, "--episodes": args.episodes, "--evader": args.evader,
+             "--population": args.population, "--grad-steps": args.grad_steps, "--resume": args.resume or None,
+             "--ray": args.ray}
+    refused = [flag for flag, value in given.items() if value is not None]
+    if refused:
+        raise UserError(f"--config {args.config}: a from-scratch GM-TD3 config ([gm] / [fast] tables, "
+                        f"policies/gm_td3.py) takes --seed, --out, --scenario, --threads and --no-progress, not "
+                        f"{', '.join(refused)} (its budget and population are in the file)")
+    import dataclasses as dc
+
+    from policies.gm_td3 import GMTD3Config, train
+    from swarm.common import load_scenario
+
+    try:
+        cfg = GMTD3Config.load(args.config)
+    except (ValueError, TypeError, ConfigError) as err:
+        raise UserError(f"--config {args.config}: {err}") from None
+    fast = {k: v for k, v in {"seed": args.seed, "torch_threads": args.threads}.items() if v is not None}
+    if fast:
+        cfg = dc.replace(cfg, fast=dc.replace(cfg.fast, **fast))
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    out = args.out or Path("runs") / f"{cfg.algo}-scratch-s{cfg.fast.seed}"
+    print(f"swarm train: {cfg.algo} from a random start ({args.config}), seed {cfg.fast.seed}, "
+          f"{cfg.fast.n_worlds} worlds, population {cfg.population_size}, budget {cfg.env_steps} env steps "
+          f"({cfg.generation_steps} per generation) -> {out}", flush=True)
+    train(cfg, out, log=lambda line: print(f"  {line}", flush=True), scenario=scenario,
+          config_path=str(args.config))
+    print(f"{out}: pursuer policy {out / 'pursuer.pt'} (best on validation, normaliser folded in), learner "
+          f"{out / 'learner.pt'}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     from policies.checkpoint import CheckpointError
     from policies.train import train
     from sim.config import ConfigError
     from swarm.cli import UserError
+
+    if args.config and is_scratch_config(args.config):
+        return run_scratch(args)
 
     try:
         cfg = build_config(args)
