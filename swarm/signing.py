@@ -19,7 +19,7 @@ import secrets
 import stat
 from pathlib import Path
 
-from sim.mavlink.signing import KEY_BYTES
+from sim.mavlink.keys import KEY_BYTES
 from swarm.errors import UserError
 
 

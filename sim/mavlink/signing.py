@@ -22,9 +22,9 @@ import collections
 import time
 from dataclasses import dataclass
 
+from sim.mavlink.keys import KEY_BYTES  # noqa: F401  (re-exported: the contract's one key size)
 from sim.mavlink.wire import mavlink
 
-KEY_BYTES = 32
 SIGNING_EPOCH_UNIX_S = 1420070400         # 2015-01-01 00:00 UTC, MAVLink 2 signing's epoch
 TICKS_PER_S = 100_000                      # signing timestamps count 10 us
 NEW_STREAM_MAX_AGE_TICKS = 6000 * 1000     # pymavlink: a new stream may be one minute behind
