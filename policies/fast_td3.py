@@ -383,7 +383,7 @@ class Run:
 
     def collect(self) -> None:
         """One env step of every world with the exploring actor; its n-step transitions into the replay."""
-        cfg, U, B = self.cfg, self.U, self.cfg.n_worlds
+        U, B = self.U, self.cfg.n_worlds
         t0 = time.perf_counter()
         own = self.obs[:, :U]                                                            # [B, U, OBS_DIM]
         alive = self.env.world.alive[:, :U]
@@ -394,7 +394,14 @@ class Run:
         act = act + self.rng_noise.standard_normal(act.shape, np.float32) * self.sigma[:, None, None].astype(
             np.float32)
         np.clip(act, -1.0, 1.0, out=act)
-        t1 = time.perf_counter()
+        self.step_worlds(own, act, t0, time.perf_counter())
+
+    def step_worlds(self, own: np.ndarray, act: np.ndarray, t0: float, t1: float, cut: bool = False) -> dict:
+        """Step every world with the pursuers' tanh actions `act` [B, U, ACTION_DIM] (flown from `own`, their
+        observations) and the enemy's; store the n-step transitions. `cut`: every episode in flight ends here as a
+        truncation (a generation's end). t0 / t1: when acting began and ended (timers). Returns the env's info,
+        with "rewards"."""
+        cfg, U, B = self.cfg, self.U, self.cfg.n_worlds
         actions = np.zeros((B, U + 1, ACTION_DIM))
         actions[:, :U] = act * self.scale
         actions[:, U] = self._enemy_now()
@@ -410,11 +417,12 @@ class Run:
             self.sigma[done] = self._draw_sigma(int(done.sum()))
             self.direct[done] = self._draw_direct(int(done.sum()))
         acting = info["acting"][:, :U]
+        truncated = acting & ~term[:, :U] if cut else trunc[:, None] & acting
         rows_now = critic_rows(own) if cfg.central_critic else own
         rows_boot = critic_rows(boot[:, :U]) if cfg.central_critic else boot[:, :U]
         flat = lambda x: x.reshape(B * U, *x.shape[2:])
         self.replay.add_step(flat(rows_now), flat(act), flat(rew[:, :U] * cfg.reward_scale), flat(term[:, :U]),
-                             flat(trunc[:, None] & acting), flat(rows_boot), flat(acting))
+                             flat(truncated), flat(rows_boot), flat(acting))
         self.obs = nxt
         self.env_steps += 1
         self.world_steps += B
@@ -426,6 +434,8 @@ class Run:
         self.timers["enemy"] += t_enemy - t1
         self.timers["sim"] += t2 - t_enemy
         self.timers["store"] += t3 - t2
+        info["rewards"] = rew
+        return info
 
     def _enemy_now(self) -> np.ndarray:
         """[B, 2] the enemy's actions in the current worlds: the background plan when it was made for exactly these

@@ -240,7 +240,7 @@ class GMTD3(Run):
     def collect_members(self, cut: bool) -> dict:
         """One env step of every world, each flown by its owner; the n-step transitions into the shared replay;
         `cut`: every episode in flight ends here as a truncation. Returns the env's info."""
-        cfg, U, B = self.cfg, self.U, self.cfg.n_worlds
+        U = self.U
         t0 = time.perf_counter()
         own = self.obs[:, :U]
         alive = self.env.world.alive[:, :U]
@@ -250,39 +250,7 @@ class GMTD3(Run):
         act = act + self.rng_noise.standard_normal(act.shape, np.float32) * sigma[:, None, None]
         np.clip(act, -1.0, 1.0, out=act)
         self._remember(own, alive)
-        t1 = time.perf_counter()
-        actions = np.zeros((B, U + 1, ACTION_DIM))
-        actions[:, :U] = act * self.scale
-        actions[:, U] = enemy_actions(self.env.world, self.env.cfg, self.direct)
-        t_enemy = time.perf_counter()
-        nxt, rew, term, trunc, info = self.env.step(actions)
-        t2 = time.perf_counter()
-        done = info["done"]
-        boot = nxt.copy()
-        if done.any():
-            boot[done] = info["final_obs"][done]
-            self.episodes += int(done.sum())
-            self.captures += int((info["final_outcome"][done] == Outcome.CAPTURED).sum())
-            self.sigma[done] = self._draw_sigma(int(done.sum()))
-            self.direct[done] = self._draw_direct(int(done.sum()))
-        acting = info["acting"][:, :U]
-        truncated = trunc[:, None] & acting
-        if cut:
-            truncated = acting & ~term[:, :U]
-        rows_now = critic_rows(own) if cfg.central_critic else own
-        rows_boot = critic_rows(boot[:, :U]) if cfg.central_critic else boot[:, :U]
-        flat = lambda x: x.reshape(B * U, *x.shape[2:])
-        self.replay.add_step(flat(rows_now), flat(act), flat(rew[:, :U] * cfg.reward_scale), flat(term[:, :U]),
-                             flat(truncated), flat(rows_boot), flat(acting))
-        self.obs = nxt
-        self.env_steps += 1
-        self.world_steps += B
-        info["rewards"] = rew
-        self.timers["act"] += t1 - t0
-        self.timers["enemy"] = self.timers.get("enemy", 0.0) + t_enemy - t1
-        self.timers["sim"] += t2 - t_enemy
-        self.timers["store"] += time.perf_counter() - t2
-        return info
+        return self.step_worlds(own, act, t0, time.perf_counter(), cut=cut)
 
     def _remember(self, own: np.ndarray, alive: np.ndarray) -> None:
         """A few normalised states each population member flew into its genetic memory (for eq. 11)."""

@@ -95,7 +95,9 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, condit
     start = time.monotonic()
     error, report = "", None
     bridge = Bridge(cfg, pursuers, BridgeOptions([e["tcp"] for e in sitl.endpoints], mode=SetpointMode.VELOCITY,
-                                                 arm=True, sync=True, sync_wait_s=SYNC_WAIT_S, connect_timeout_s=20.0),
+                                                 arm=True, sync=True, connect_timeout_s=20.0,
+                                                 sync_wait_s=SYNC_WAIT_S if air.loss or air.telemetry_period_s
+                                                 else BridgeOptions.sync_wait_s),
                     say=say)
     try:
         report = bridge.fly(should_stop=lambda: bool(sitl.episodes_done))

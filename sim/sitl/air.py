@@ -144,8 +144,9 @@ class Air:
         history = self.history[slot]
         history.append((t_us, Reported((float(pos[0]), float(pos[1])), (float(vel[0]), float(vel[1])),
                                        float(heading_enu_rad), float(heading_rate_enu_rad_s))))
-        horizon_us = int(self.options.latency_s * 1e6) + 10_000_000
-        while len(history) > 2 and history[1][0] < t_us - horizon_us:
+        # keep what a report can still reach: the last state at or before latency_s ago, and everything after it
+        latency_us = int(round(self.options.latency_s * 1e6))
+        while len(history) > 2 and history[1][0] <= t_us - latency_us:
             history.pop(0)
 
     def reset(self) -> None:
@@ -160,7 +161,8 @@ class Air:
         t_us = now_us - int(round(self.options.latency_s * 1e6))
         if t_us <= history[0][0]:
             return history[0][1]
-        for (t0, a), (t1, b) in zip(reversed(history[:-1]), reversed(history[1:])):
+        for i in range(len(history) - 1, 0, -1):     # newest first: a few entries (latency / dt + 2)
+            (t0, a), (t1, b) = history[i - 1], history[i]
             if t0 <= t_us:
                 if t_us >= t1:
                     return b

@@ -118,17 +118,10 @@ def sensor_conditions(text: str) -> list[str]:
 
 
 def run_sensors(args: argparse.Namespace) -> int:
-    from policies.loader import default_spec
-    from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg, one_torch_thread
     from swarm.faults import in_process_reference
     from swarm.sensor_faults import TARGET_SHARE, as_json, fly_episode, summarise, table
 
-    one_torch_thread()
-    cfg = ScenarioConfig()
-    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
-    spec = args.pursuers or default_spec("pursuers")
-    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    cfg, spec, pursuers, evader = _policies(args)
     print(f"swarm faults sensors: pursuers={spec} evader={args.evader}, {args.episodes} episodes per condition, "
           f"seed {args.seed}, lockstep SITL, conditions {', '.join(args.conditions)}", flush=True)
     ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
@@ -156,6 +149,20 @@ def run_sensors(args: argparse.Namespace) -> int:
     return 0
 
 
+def _policies(args: argparse.Namespace):
+    """(scenario, pursuer spec, pursuer policy, enemy policy) of a fault run: the default scenario, --n-pursuers
+    checked against it, --pursuers (default: the shipped policy) and --evader loaded, torch on one thread."""
+    from policies.loader import default_spec
+    from sim.config import ScenarioConfig
+    from swarm.common import load_policy_arg, one_torch_thread
+
+    one_torch_thread()          # these runs fly a policy tick by tick
+    cfg = ScenarioConfig()
+    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
+    spec = args.pursuers or default_spec("pursuers")
+    return cfg, spec, load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+
+
 def _create(path: str):
     """`path` opened for writing, its missing folders made (--json FILE was checked at parse time)."""
     from pathlib import Path
@@ -167,18 +174,10 @@ def _create(path: str):
 def run_loss(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from policies.loader import default_spec
-    from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg, one_torch_thread
     from swarm.faults import fly_episode, in_process_reference, summarise
 
-    one_torch_thread()
-
     rates = args.rates
-    cfg = ScenarioConfig()
-    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
-    spec = args.pursuers or default_spec("pursuers")
-    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    cfg, spec, pursuers, evader = _policies(args)
     clock = (f"lockstep, step timeout {args.step_timeout:g} s" if args.lockstep
              else f"real time x{args.speedup:g}")
     print(f"swarm faults loss: pursuers={spec} evader={args.evader}, {args.episodes} episodes per rate, seed "
@@ -217,16 +216,9 @@ def run_loss(args: argparse.Namespace) -> int:
 def run_parity(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from policies.loader import default_spec
-    from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg, one_torch_thread
     from swarm.parity_run import compare, table
 
-    one_torch_thread()
-    cfg = ScenarioConfig()
-    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
-    spec = args.pursuers or default_spec("pursuers")
-    pursuers, evader = load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
+    cfg, spec, pursuers, evader = _policies(args)
     print(f"swarm faults parity: pursuers={spec} evader={args.evader}, {args.episodes} episodes of seed "
           f"{args.seed}, in-process vs through MAVLink (lockstep)", flush=True)
     rows = []

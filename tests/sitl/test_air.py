@@ -39,7 +39,10 @@ def test_latency_reports_the_state_that_long_ago_linearly_between_steps():
     r = air.report(0, 1_500_000)                # 0.2 s before the last step: 60% of the way from step 2 to 3
     assert r.pos_enu_m == pytest.approx((13.0, 0.0))
     assert air.report(0, 1_700_000).pos_enu_m == pytest.approx((15.0, 0.0))
-    assert air.report(0, 100_000).pos_enu_m == (0.0, 0.0)
+    assert len(air.history[0]) <= 3            # only what a later report can still reach is kept
+    early = Air(AirOptions(latency_s=0.2), [0])
+    early.record(0, 0, (0.0, 0.0), 10.0, 0.0, 0.0, True)
+    assert early.report(0, 100_000).pos_enu_m == (0.0, 0.0)        # before the first state: the first state
 
 
 def test_gps_noise_has_the_asked_spread_and_wanders():
