@@ -135,7 +135,7 @@ class Bridge:
                     f"mode {v.mode_name()}, {'armed' if v.armed else 'disarmed'}")
         snapshot = Snapshot(cfg, len(link.vehicles))
         if len(snapshot.teams) > 1:
-            say(f"{len(link.vehicles)} vehicles > n_pursuers_max {cfg.n_pursuers_max}: flying "
+            say(f"{len(link.vehicles)} vehicles > {cfg.n_pursuer_slots} pursuer slots: flying "
                 f"{len(snapshot.teams)} independent teams (they do not see each other)")
         battlefield = opt.battlefield_origin_deg
         origin = setup.place(link, cfg, None if battlefield is None else (battlefield[0], battlefield[1]))

@@ -1,7 +1,7 @@
 """A `sim.world.World` built from telemetry, so the task's own `sim.observe.observe` and any policy see the swarm
 exactly as in training.
 
-Vehicle k (the k-th link) is pursuer slot k % U of team k // U, U = cfg.n_pursuers_max: up to U vehicles make one
+Vehicle k (the k-th link) is pursuer slot k % U of team k // U, U = cfg.n_pursuer_slots: up to U vehicles make one
 world (B = 1); more make B independent teams chasing the same enemy (they do not see each other). Positions come
 from LOCAL_POSITION_NED floats placed by `bridge.placement`, speed from its velocity, heading from the course of
 that velocity (ATTITUDE yaw when the UAV barely moves), all converted with `sim.frames`. Encirclement slots are kept between ticks and
@@ -23,7 +23,7 @@ from sim.world import World, build_world
 
 class Snapshot:
     def __init__(self, cfg: ScenarioConfig, n_vehicles: int):
-        U = cfg.n_pursuers_max
+        U = cfg.n_pursuer_slots
         self.cfg = cfg
         self.teams = [list(range(s, min(s + U, n_vehicles))) for s in range(0, n_vehicles, U)]
         self._slot: np.ndarray | None = None
@@ -31,7 +31,7 @@ class Snapshot:
 
     def place(self, vehicle_index: int) -> tuple[int, int]:
         """(world row, agent index) of a vehicle."""
-        U = self.cfg.n_pursuers_max
+        U = self.cfg.n_pursuer_slots
         return vehicle_index // U, vehicle_index % U
 
     def build(self, samples: list[Sample | None], alive: list[bool], enemy: EnemyEstimate, field: Field,

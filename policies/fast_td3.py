@@ -279,7 +279,7 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     cfg = stage.scenario(scenario)
     world = episode_worlds(cfg, seed, 0, episodes)
     obs = observe(world, cfg)
-    U, T = cfg.n_pursuers_max, cfg.max_steps
+    U, T = cfg.n_pursuer_slots, cfg.max_steps
     direct = np.arange(episodes) < round(stage.direct_share * episodes)
     scale = ckpt.action_scale(cfg)
     r = np.zeros((T, episodes, U))                 # scaled rewards, per step, world, pursuer slot
@@ -353,7 +353,7 @@ class Run:
         self.generator = torch.Generator().manual_seed(int(kids[3].generate_state(1, np.uint64)[0] >> 1))
         self.curriculum = Curriculum(cfg.stages, cfg.promote_at, cfg.patience)
         self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]))
-        self.U = self.scenario.n_pursuers_max
+        self.U = self.scenario.n_pursuer_slots
         self.learner = FastTD3(cfg, self.U, self.generator)
         self.replay = NStepReplay(cfg.replay_capacity, self.learner.critic_obs_dim, ACTION_DIM, cfg.n_step,
                                   cfg.gamma)

@@ -53,7 +53,7 @@ def _rollout(actor: Actor, cfg: ScenarioConfig, n_worlds: int, learner_share: fl
     rng = np.random.default_rng(seed)
     env = BatchedPursuitEnv(cfg, n_worlds, auto_reset=False)
     obs = env.reset(seed=int(rng.integers(2 ** 63)))
-    U = cfg.n_pursuers_max
+    U = cfg.n_pursuer_slots
     learner = rng.random(n_worlds) < learner_share                    # [B] worlds the actor flies
     scale = action_scale(cfg)
     xs, ys = [], []

@@ -89,7 +89,7 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     `steps` (the longest episode)."""
     sc = plan.scenario
     ids = np.asarray(ids, np.int64)
-    B, U, T = len(ids), sc.n_pursuers_max, sc.max_steps
+    B, U, T = len(ids), sc.n_pursuer_slots, sc.max_steps
     group, G = plan.group[ids], plan.n_groups
     demo = group == G
     scripted_enemy = (np.zeros(B, bool) if plan.scripted_evader is None or plan.evader is None

@@ -39,8 +39,10 @@ class ScenarioConfig:
     height_m: float = _f(500.0, 50.0, 1e5, PAPER, "battlefield height H (y, north)")
     dt_s: float = _f(0.5, 0.01, 5.0, CHOICE, "simulation time step")
     time_limit_s: float = _f(300.0, 1.0, 1e5, CHOICE, "episode time limit; reaching it counts as not captured")
-    n_pursuers_min: int = _f(3, 1, 16, PAPER, "fewest pursuers per episode (paper: rand(3,6))")
-    n_pursuers_max: int = _f(6, 1, 16, PAPER, "most pursuers per episode; also the fixed slot count of the world arrays")
+    n_pursuers_min: int = _f(3, 1, 16, PAPER, "fewest pursuers per episode (paper: rand(3,6)); "
+                             "n_pursuers_min = n_pursuers_max is a fixed team size")
+    n_pursuers_max: int = _f(6, 1, 16, PAPER, "most pursuers per episode; also the slot count of the world arrays "
+                             "unless pursuer_slots says more")
     n_nfz: int = _f(6, 0, 32, PAPER, "number of circular no-fly zones (6 in training; 0 and 10 in generalisation runs)")
     nfz_radius_min_m: float = _f(15.0, 1.0, 1e4, CHOICE, "smallest NFZ radius")
     nfz_radius_max_m: float = _f(40.0, 1.0, 1e4, CHOICE, "largest NFZ radius")
@@ -101,6 +103,11 @@ class ScenarioConfig:
                                  "paper's reward); > 0 makes hiding until the time limit cost the enemy, so a "
                                  "co-trained enemy has a reason to attack")
 
+    # -- world array slots: None is n_pursuers_max; more keeps a wider scenario's arrays (and random stream) ----
+    pursuer_slots: int | None = field(default=None, metadata={"slots": True, "source": CHOICE, "doc": (
+        "pursuer slots of the world arrays, at least n_pursuers_max (None: n_pursuers_max); set by "
+        "with_team_size so that a fixed team flies in the arrays of the scenario it was cut from")})
+
     # -- fixed layout (sim.layout): the `[layout]` table; None draws the whole site as above -------------------------
     layout: Layout | None = field(default=None, metadata={"layout": True, "source": CHOICE,
                                                           "doc": "fixed PA, NFZs and starts (sim.layout)"})
@@ -123,7 +130,19 @@ class ScenarioConfig:
             if not lo <= value <= hi:
                 raise ConfigError(f"{f.name} = {value!r}: allowed range is [{lo}, {hi}] ({f.metadata['doc']})")
             object.__setattr__(self, f.name, int(value) if want_int else float(value))
+        self._check_slots()
         self._check_relations()
+
+    def _check_slots(self) -> None:
+        slots = self.pursuer_slots
+        if slots is None:
+            return
+        if isinstance(slots, bool) or not isinstance(slots, (int, float)) or int(slots) != slots:
+            raise ConfigError(f"pursuer_slots = {slots!r}: expected a whole number")
+        hi = _field("n_pursuers_max").metadata["hi"]
+        if not 1 <= slots <= hi:
+            raise ConfigError(f"pursuer_slots = {slots!r}: allowed range is [1, {hi}] ({_SLOTS_DOC})")
+        object.__setattr__(self, "pursuer_slots", int(slots))
 
     def _check_relations(self) -> None:
         pairs = [
@@ -137,6 +156,12 @@ class ScenarioConfig:
             lo, hi = getattr(self, lo_name), getattr(self, hi_name)
             if lo > hi:
                 raise ConfigError(f"{lo_name} = {lo} must not exceed {hi_name} = {hi}")
+        if self.pursuer_slots is not None:
+            if self.pursuer_slots < self.n_pursuers_max:
+                raise ConfigError(f"pursuer_slots = {self.pursuer_slots} must be at least n_pursuers_max = "
+                                  f"{self.n_pursuers_max}")
+            if self.pursuer_slots == self.n_pursuers_max:   # one spelling of each config: None
+                object.__setattr__(self, "pursuer_slots", None)
         if self.layout is not None:
             try:
                 self.layout.check(self)
@@ -151,6 +176,25 @@ class ScenarioConfig:
                               f"in a {self.width_m} x {self.height_m} m battlefield")
 
     # -- derived values -------------------------------------------------------------------------
+    @property
+    def n_pursuer_slots(self) -> int:
+        """U, the pursuer slots of the world arrays (agent axis A = U + 1): pursuer_slots, else n_pursuers_max."""
+        return self.n_pursuers_max if self.pursuer_slots is None else self.pursuer_slots
+
+    @property
+    def fixed_team_size(self) -> int | None:
+        """The team size when every episode has the same one (n_pursuers_min = n_pursuers_max), else None."""
+        return self.n_pursuers_max if self.n_pursuers_min == self.n_pursuers_max else None
+
+    def with_team_size(self, n: int) -> "ScenarioConfig":
+        """A fixed team of `n` pursuers: n_pursuers_min = n_pursuers_max = n, in this config's world arrays
+        (pursuer_slots stays n_pursuer_slots, raised to `n` if `n` is more), so every episode draws what it drew
+        here with n pursuers present (the team-size draw of a one-value range takes nothing from the stream)."""
+        try:
+            return self.replace(n_pursuers_min=n, n_pursuers_max=n, pursuer_slots=max(self.n_pursuer_slots, n))
+        except ConfigError as err:
+            raise ConfigError(f"team size {n}: {err}") from None
+
     @property
     def evader_speed_max_m_s(self) -> float:
         """Enemy maximum speed: speed_ratio times the pursuers' maximum (m/s)."""
@@ -176,6 +220,8 @@ class ScenarioConfig:
         """The numbers, and `layout` (its `[layout]` table) only when there is one: without a layout the dict is
         what it was before layouts existed (run logs and checkpoints compare it)."""
         out: dict[str, Any] = {f.name: getattr(self, f.name) for f in _number_fields()}
+        if self.pursuer_slots is not None:   # only where it is not n_pursuers_max, as `layout`
+            out["pursuer_slots"] = self.pursuer_slots
         if self.layout is not None:
             out["layout"] = self.layout.to_dict()
         return out
@@ -192,8 +238,9 @@ class ScenarioConfig:
                               f"(and the [layout] table)")
         data = dict(data)
         try:
-            if "layout" in data and data["layout"] is None:   # dataclasses.asdict of a config without one
-                del data["layout"]
+            for name in ("layout", "pursuer_slots"):   # dataclasses.asdict of a config without one
+                if name in data and data[name] is None:
+                    del data[name]
             if "layout" in data:
                 layout = Layout.from_dict(data.pop("layout"))
                 if layout.nfz and "n_nfz" not in data:   # the listed NFZs are the site's, unless n_nfz asks for more
@@ -227,6 +274,8 @@ class ScenarioConfig:
             value = getattr(self, f.name)
             note = f.metadata["doc"] if f.metadata["source"] == PAPER else f"{CHOICE}: {f.metadata['doc']}"
             lines.append(f"{f.name} = {value!r}  # {note}")
+        if self.pursuer_slots is not None:
+            lines.append(f"pursuer_slots = {self.pursuer_slots!r}  # {CHOICE}: {_SLOTS_DOC}")
         text = "\n".join(lines) + "\n"
         return text if self.layout is None else text + "\n" + layout_toml(self.layout.to_dict())
 
@@ -238,5 +287,13 @@ def field_docs() -> list[tuple[str, Any, str, str]]:
 
 @functools.cache
 def _number_fields() -> tuple[dataclasses.Field, ...]:
-    """The numeric fields (every field but `layout`)."""
-    return tuple(f for f in dataclasses.fields(ScenarioConfig) if not f.metadata.get("layout"))
+    """The numeric fields (every field but `pursuer_slots` and `layout`, which may be None)."""
+    return tuple(f for f in dataclasses.fields(ScenarioConfig)
+                 if not f.metadata.get("layout") and not f.metadata.get("slots"))
+
+
+def _field(name: str) -> dataclasses.Field:
+    return next(f for f in dataclasses.fields(ScenarioConfig) if f.name == name)
+
+
+_SLOTS_DOC = "pursuer slots of the world arrays, at least n_pursuers_max"

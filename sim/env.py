@@ -37,11 +37,11 @@ class BatchedPursuitEnv:
         self._seed = seed
         self.rng = np.random.default_rng(seed)
         self.world: World | None = None
-        self._return = np.zeros((batch_size, cfg.n_pursuers_max + 1))
+        self._return = np.zeros((batch_size, cfg.n_pursuer_slots + 1))
 
     @property
     def n_agents(self) -> int:
-        return self.cfg.n_pursuers_max + 1
+        return self.cfg.n_pursuer_slots + 1
 
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:

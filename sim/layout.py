@@ -167,9 +167,10 @@ class Layout:
             if self.pa_center_m is not None and _dist(c.center_m, self.pa_center_m) < c.radius_m + pa_r:
                 raise LayoutError(f"layout.nfz[{i}] at {_xy(c.center_m)} (radius {c.radius_m:g} m) overlaps the PA "
                                   f"at {_xy(self.pa_center_m)} (radius {pa_r:g} m)")
-        if len(self.pursuers) > cfg.n_pursuers_max:
-            raise LayoutError(f"layout.pursuers lists {len(self.pursuers)} starts but n_pursuers_max = "
-                              f"{cfg.n_pursuers_max}")
+        if len(self.pursuers) > cfg.n_pursuer_slots:   # the slots: a team cut smaller flies the first starts
+            slots = "n_pursuers_max" if cfg.pursuer_slots is None else "pursuer_slots"
+            raise LayoutError(f"layout.pursuers lists {len(self.pursuers)} starts but {slots} = "
+                              f"{cfg.n_pursuer_slots}")
         points = [(f"layout.pursuers[{i}]", s.pos_m) for i, s in enumerate(self.pursuers)]
         if self.enemy_pos_m is not None:
             points.append(("layout.enemy", self.enemy_pos_m))

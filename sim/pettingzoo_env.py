@@ -36,7 +36,7 @@ class PursuitParallelEnv(ParallelEnv):
         self.cfg = cfg or ScenarioConfig()
         self.render_mode = render_mode
         self.n_pursuers = n_pursuers
-        self.possible_agents = agent_names(self.cfg.n_pursuers_max)
+        self.possible_agents = agent_names(self.cfg.n_pursuer_slots)
         self._index = {name: i for i, name in enumerate(self.possible_agents)}
         self.agents: list[str] = []
         self.world: World | None = None

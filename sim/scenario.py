@@ -28,7 +28,7 @@ _EDGE_MARGIN_M = 10.0
 def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int,
                   n_pursuers: int | np.ndarray | None = None) -> World:
     """`batch_size` new worlds. `n_pursuers`: None draws rand(n_pursuers_min, n_pursuers_max) per world."""
-    B, U, K = batch_size, cfg.n_pursuers_max, cfg.n_nfz
+    B, U, K = batch_size, cfg.n_pursuer_slots, cfg.n_nfz
     A = U + 1
     if n_pursuers is None:
         n_per_world = rng.integers(cfg.n_pursuers_min, cfg.n_pursuers_max + 1, size=B)

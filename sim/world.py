@@ -147,11 +147,11 @@ def build_world(cfg: ScenarioConfig, pursuer_pos_m, pursuer_speed_m_s, pursuer_h
     For hand-built test worlds and for the bridge, which assembles a world from telemetry. Encirclement slots are
     assigned as at reset; reassign or copy them when continuing an episode.
     """
-    U, K = cfg.n_pursuers_max, cfg.n_nfz
+    U, K = cfg.n_pursuer_slots, cfg.n_nfz
     p_pos = np.asarray(pursuer_pos_m, dtype=np.float64).reshape(-1, 2)
     n = len(p_pos)
     if n > U:
-        raise ValueError(f"{n} pursuers given but the scenario has only {U} slots (n_pursuers_max)")
+        raise ValueError(f"{n} pursuers given but the scenario has only {U} slots (n_pursuer_slots)")
     nfz_c = np.asarray(nfz_center_m, dtype=np.float64).reshape(-1, 2)
     nfz_r = np.asarray(nfz_radius_m, dtype=np.float64).reshape(-1)
     if len(nfz_c) != len(nfz_r):

@@ -98,9 +98,9 @@ class Sitl:
                  world_factory: Callable[[int], World] | None = None,
                  on_episode_end: Callable[[Episode], None] | None = None,
                  on_step: Callable[[Episode, object, float], None] | None = None):
-        if world_factory is None and not 1 <= options.n_pursuers <= cfg.n_pursuers_max:
-            raise SitlError(f"n_pursuers = {options.n_pursuers} must be in [1, {cfg.n_pursuers_max}] "
-                            f"(the scenario's n_pursuers_max)")
+        if world_factory is None and not 1 <= options.n_pursuers <= cfg.n_pursuer_slots:
+            raise SitlError(f"n_pursuers = {options.n_pursuers} must be in [1, {cfg.n_pursuer_slots}] "
+                            f"(the scenario's pursuer slots, n_pursuers_max)")
         if options.signing_key is not None:
             try:
                 check_key(options.signing_key)
