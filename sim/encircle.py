@@ -18,6 +18,7 @@ import numpy as np
 
 from sim import slots
 from sim.config import ScenarioConfig
+from sim.derived import derived
 from sim.world import World
 
 
@@ -45,8 +46,9 @@ def rendezvous_points(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 def chord_table(cfg: ScenarioConfig, U: int) -> np.ndarray:
-    """[U + 1, U + 1] d_expect_ij by (slots on the circle n, slot gap): 2 R |sin(pi gap / n)| (cached)."""
-    cache = cfg.__dict__.setdefault("_chord_table_cache", {})
+    """[U + 1, U + 1] d_expect_ij by (slots on the circle n, slot gap): 2 R |sin(pi gap / n)| (read-only, in
+    sim.derived)."""
+    cache = derived(cfg).chord_table
     if U not in cache:
         n = np.maximum(np.arange(U + 1), 1)[:, None]
         gap = np.arange(U + 1)[None, :]

@@ -32,6 +32,7 @@ import functools
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.derived import derived
 from sim.geometry import wrap_pi_fast
 from sim.world import World
 
@@ -81,10 +82,10 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 
 def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per team size n = 0..U (0 planned as 1), cached on the config, read-only:
+    """Per team size n = 0..U (0 planned as 1), read-only, in sim.derived:
     [U + 1, S, U] the post angle (relative to the enemy's bearing from the PA) of the pursuer of angular rank r
     under rotation s, post_rel[(r + s) % n]; [S, U + 1] the cost penalty of rotation s, inf for s >= n."""
-    cache = cfg.__dict__.setdefault("_guard_post_tables_cache", {})
+    cache = derived(cfg).guard_post_tables
     if U not in cache:
         ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
         n = np.maximum(np.arange(U + 1), 1)[:, None]                                 # [U + 1, 1]

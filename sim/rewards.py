@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.derived import derived
 from sim.events import Events
 from sim.encircle import chord_table
 from sim.geometry import Geometry, flat_row_starts
@@ -87,8 +88,8 @@ def rewards(before: World, after: World, geom_after: Geometry, events: Events, c
 
 
 def _weights(cfg: ScenarioConfig, U: int) -> np.ndarray:
-    """[4, A] per-agent weights of progress, danger, bound reward and terminal sign (cached on the config)."""
-    cache = cfg.__dict__.setdefault("_reward_weights_cache", {})
+    """[4, A] per-agent weights of progress, danger, bound reward and terminal sign (read-only, in sim.derived)."""
+    cache = derived(cfg).reward_weights
     if U not in cache:
         w = np.empty((4, U + 1))
         w[:, :U] = [[cfg.c_all], [cfg.c_danger], [cfg.c_bound * cfg.bound_reward], [1.0]]

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.derived import derived
 from sim.slots import assigned_slots
 
 
@@ -118,8 +119,8 @@ _field_values = operator.attrgetter(*_FIELDS)
 
 
 def speed_limits(cfg: ScenarioConfig, n_agents: int) -> tuple[np.ndarray, np.ndarray]:
-    """([A] minimum, [A] maximum) speed in m/s: pursuers first, the enemy last (cached on the config, read-only)."""
-    cache = cfg.__dict__.setdefault("_speed_limits_cache", {})  # a frozen config never changes: safe to cache
+    """([A] minimum, [A] maximum) speed in m/s: pursuers first, the enemy last (read-only, in sim.derived)."""
+    cache = derived(cfg).speed_limits
     if n_agents not in cache:
         cache[n_agents] = _speed_limits(cfg, n_agents)
     return cache[n_agents]
