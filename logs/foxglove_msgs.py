@@ -33,7 +33,8 @@ PROTO_TYPES = {"scene": SceneUpdate, "poses": PosesInFrame, "transforms": FrameT
 LOG_LEVEL = {"debug": Log.DEBUG, "info": Log.INFO, "warning": Log.WARNING, "error": Log.ERROR, "fatal": Log.FATAL}
 
 
-def _stamp(time_ns: int) -> Timestamp:
+def timestamp(time_ns: int) -> Timestamp:
+    """A message's time stamp (also `logs.foxglove_wire`'s)."""
     return Timestamp(seconds=time_ns // 1_000_000_000, nanos=time_ns % 1_000_000_000)
 
 
@@ -42,7 +43,8 @@ def _color(rgba) -> Color:
     return Color(r=r, g=g, b=b, a=a)
 
 
-_COLORS = {rgba: _color(rgba) for rgba in (style.EVADER_RGBA, style.PURSUER_RGBA, style.LOST_RGBA)}
+# the agents' colours, made once (shared with logs.foxglove_wire)
+COLORS = {rgba: _color(rgba) for rgba in (style.EVADER_RGBA, style.PURSUER_RGBA, style.LOST_RGBA)}
 
 
 def _yaw_quat(heading_rad: float) -> Quaternion:
@@ -65,7 +67,7 @@ def scene_update(frame: WorldFrame, time_ns: int, width_m: float, height_m: floa
     """Each agent present (arrow along its heading, entity `uav_<i>`), in the `enu` frame; with `static`, also the
     entity `battlefield` (outline, PA and NFZ discs). `deleted`: agents whose entity is removed (no longer present).
     Entities persist until replaced (lifetime 0), so the static entity need only be sent when it changes."""
-    stamp = _stamp(time_ns)
+    stamp = timestamp(time_ns)
     entities = []
     if static:
         field = LinePrimitive(type=LinePrimitive.LINE_LOOP, pose=_pose(0, 0), thickness=1.0,
@@ -83,7 +85,7 @@ def scene_update(frame: WorldFrame, time_ns: int, width_m: float, height_m: floa
         rgba = style.LOST_RGBA if not alive[a] else style.EVADER_RGBA if a == evader else style.PURSUER_RGBA
         arrow = ArrowPrimitive(pose=_pose(pos[a][0], pos[a][1], heading[a]), shaft_length=style.HEADING_LENGTH_M * 0.6,
                                shaft_diameter=2.0, head_length=style.HEADING_LENGTH_M * 0.4, head_diameter=5.0,
-                               color=_COLORS[rgba])
+                               color=COLORS[rgba])
         entities.append(SceneEntity(timestamp=stamp, frame_id=WORLD_FRAME_ID, id=f"uav_{a}", arrows=[arrow]))
     deletions = [SceneEntityDeletion(timestamp=stamp, type=SceneEntityDeletion.MATCHING_ID, id=f"uav_{a}")
                  for a in deleted]
@@ -93,13 +95,13 @@ def scene_update(frame: WorldFrame, time_ns: int, width_m: float, height_m: floa
 def poses_in_frame(frame: WorldFrame, time_ns: int) -> PosesInFrame:
     """Pose of every agent present (dead ones included, so indices stay stable), in `enu`."""
     pos, heading = frame.pos_m.tolist(), frame.heading_rad.tolist()
-    return PosesInFrame(timestamp=_stamp(time_ns), frame_id=WORLD_FRAME_ID,
+    return PosesInFrame(timestamp=timestamp(time_ns), frame_id=WORLD_FRAME_ID,
                         poses=[_pose(pos[a][0], pos[a][1], heading[a]) for a in range(frame.n_agents)])
 
 
 def frame_transforms(frame: WorldFrame, time_ns: int) -> FrameTransforms:
     """enu -> uav_<i> for every agent present."""
-    stamp = _stamp(time_ns)
+    stamp = timestamp(time_ns)
     pos, heading = frame.pos_m.tolist(), frame.heading_rad.tolist()
     return FrameTransforms(transforms=[
         FrameTransform(timestamp=stamp, parent_frame_id=WORLD_FRAME_ID, child_frame_id=f"uav_{a}",
@@ -108,4 +110,4 @@ def frame_transforms(frame: WorldFrame, time_ns: int) -> FrameTransforms:
 
 
 def log_line(text: str, time_ns: int, level: str = "info", name: str = "swarm") -> Log:
-    return Log(timestamp=_stamp(time_ns), level=LOG_LEVEL[level], message=text, name=name)
+    return Log(timestamp=timestamp(time_ns), level=LOG_LEVEL[level], message=text, name=name)

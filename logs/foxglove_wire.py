@@ -52,7 +52,7 @@ def _field(tag: int, body: bytes) -> bytes:
 
 def _stamp_field(time_ns: int) -> bytes:
     """Field 1 (`timestamp`) of the message: google.protobuf.Timestamp."""
-    return _field(0x0A, fox._stamp(time_ns).SerializeToString())
+    return _field(0x0A, fox.timestamp(time_ns).SerializeToString())
 
 
 def _pair(tags: tuple[int, int], x: float, y: float, heading_rad: float) -> bytes:
@@ -70,7 +70,7 @@ def _arrow_tail(rgba: tuple) -> bytes:
     """ArrowPrimitive fields 2..6 (sizes and colour): the arrow without its pose, as the library writes it."""
     return ArrowPrimitive(shaft_length=style.HEADING_LENGTH_M * 0.6, shaft_diameter=2.0,
                           head_length=style.HEADING_LENGTH_M * 0.4, head_diameter=5.0,
-                          color=fox._COLORS[rgba]).SerializeToString()
+                          color=fox.COLORS[rgba]).SerializeToString()
 
 
 @lru_cache(maxsize=None)

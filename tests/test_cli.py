@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from sim.bench import run_bench_sim
+from swarm.bench.sim import run_bench_sim
 
 
 def swarm(*args, cwd=None, check=True):

@@ -38,7 +38,7 @@ FLOORS = (
     ("sim.sitl", 2, "each simulated UAV served as a MAVLink vehicle"),
     ("policies", 2, "scripted baselines, networks, TD3 / GA-TD3 / GM-TD3, checkpoints"),
     ("bridge", 2, "MAVLink telemetry -> world snapshot -> sim's observe() -> actor -> setpoints"),
-    ("swarm", 3, "the CLI and run orchestration"),
+    ("swarm", 3, "the CLI, run orchestration and the tools: benchmarks, fuzzers, fault runs"),
 )
 SIDEWAYS = {("logs", "sim"): "a log frame is made of the world's arrays"}
 PURE = "sim"                                   # the package that may not do I/O
@@ -46,26 +46,9 @@ CONTRACT = "sim.mavlink"                       # imports only pymavlink and the 
 CONTRACT_MAY_IMPORT = {"pymavlink"}             # besides the standard library
 IO_MODULES = {"socket", "select", "selectors", "asyncio", "threading", "multiprocessing", "subprocess", "time"}
 
-# What the tree breaks today. Keys are the messages `violations()` gives; each must still occur.
-KNOWN_DEBT = {
-    # private names imported across modules: give them public names (or a public fixture) when the tools move
-    "private: bridge.bench imports sim.sitl.bench._bench_cfg (string)": "benchmark scenario, tools to the top floor",
-    "private: swarm.faults imports sim.sitl.bench._bench_cfg": "benchmark scenario, tools to the top floor",
-    "private: swarm.faults imports sim.sitl.bench._bench_cfg (string)": "as above, in its python -c copy",
-    "private: sim.sitl.fuzz_frames imports sim.sitl.commands._COMMANDS": "the fuzzer's list of handled commands",
-    "private: sim.sitl.fuzz_frames imports sim.sitl.vehicle._HANDLERS": "the fuzzer's list of handled messages",
-    "private: logs.foxglove_wire reads logs.foxglove_msgs._COLORS": "the wire encoder shares the message colours",
-    "private: logs.foxglove_wire reads logs.foxglove_msgs._stamp": "the wire encoder shares the time stamp",
-    # bridge/bench.py keeps "the bridge never imports the SITL" only by starting the SITL from a python -c string
-    "sideways: bridge.bench imports sim.sitl.bench (string)": "benchmark tool on floor 2, tools to the top floor",
-    "sideways: bridge.bench imports sim.sitl.server (string)": "as above",
-    "string: bridge.bench runs code importing sim.sitl.bench": "start the child with python -m",
-    "string: bridge.bench runs code importing sim.sitl.server": "start the child with python -m",
-    "string: swarm.faults runs code importing sim.sitl.bench": "start the child with python -m",
-    "string: swarm.faults runs code importing sim.sitl.server": "start the child with python -m",
-    # a benchmark on the pure floor reads the clock
-    "io: sim.bench imports time": "`swarm bench sim` timing, tools to the top floor",
-}
+# What the tree breaks today (nothing), each with its reason. Keys are the messages `violations()` gives; each must
+# still occur.
+KNOWN_DEBT: dict[str, str] = {}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -135,6 +135,7 @@ _COMMANDS = {
     M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: _capabilities,
     M.MAV_CMD_GET_HOME_POSITION: _home,
 }
+HANDLED_COMMANDS = frozenset(_COMMANDS)      # the command ids with a handler; any other is UNSUPPORTED
 # How many leading params each command reads (those must be finite).
 _USED_PARAMS = {
     M.MAV_CMD_COMPONENT_ARM_DISARM: 2, M.MAV_CMD_DO_SET_MODE: 3, M.MAV_CMD_SET_MESSAGE_INTERVAL: 2,

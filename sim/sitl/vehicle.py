@@ -380,3 +380,4 @@ _HANDLERS = {
     "MISSION_ACK": Vehicle._on_mission_ack,
     "TIMESYNC": Vehicle._on_timesync,
 }
+HANDLED_MESSAGES = frozenset(_HANDLERS)      # the message names a vehicle handles; it counts and ignores others

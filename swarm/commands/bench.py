@@ -1,5 +1,5 @@
 """`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout, train), each against a reference measured in the
-same run. Each target's code lives with its package; this module only dispatches, importing lazily."""
+same run. Each target's code is a module of swarm/bench/; this module only dispatches, importing lazily."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import importlib
 
 # target -> (module, function); each function takes json_out: bool and returns a dict of figures.
 TARGETS = {
-    "sim": ("sim.bench", "run_bench_sim"),
-    "sitl": ("sim.sitl.bench", "run_bench_sitl"),
-    "log": ("swarm.log_cost", "run_bench_log"),       # logs.bench + a lockstep SITL + bridge run, logged or not
-    "bridge": ("bridge.bench", "run_bench_bridge"),
-    "rollout": ("swarm.rollout_bench", "run_bench_rollout"),   # the batch-invariant actor forward vs the old one
-    "train": ("swarm.train_bench", "run_bench_train"),       # the FastTD3 learner vs the world's own step rate
+    "sim": ("swarm.bench.sim", "run_bench_sim"),
+    "sitl": ("swarm.bench.sitl", "run_bench_sitl"),
+    "log": ("swarm.bench.log", "run_bench_log"),      # message rates + a lockstep SITL + bridge run, logged or not
+    "bridge": ("swarm.bench.bridge", "run_bench_bridge"),
+    "rollout": ("swarm.bench.rollout", "run_bench_rollout"),   # the batch-invariant actor forward vs the old one
+    "train": ("swarm.bench.train", "run_bench_train"),       # the FastTD3 learner vs the world's own step rate
 }
 TAKES_ARGS = {"train"}      # targets whose function takes the parsed arguments (their options below)
 
@@ -23,7 +23,7 @@ def register(subparsers) -> None:
                               description="Run one benchmark and print its figures (or JSON with --json).")
     p.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
-    from swarm.train_bench import add_arguments
+    from swarm.bench.train import add_arguments
     add_arguments(p)
     p.set_defaults(func=run)
 

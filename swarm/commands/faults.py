@@ -9,14 +9,14 @@ import json
 
 from swarm import options
 
-# a 12 x 12 grid 40 m apart is what fits the 500 m battlefield (sim.sitl.bench.grid_world places the vehicles)
+# a 12 x 12 grid 40 m apart is what fits the 500 m battlefield (swarm.bench.fixtures.grid_world places the vehicles)
 SOAK_VEHICLES_MAX = 144
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "faults", help="the stack under faults: success rate against link loss; a long soak",
-        description="Runs of SITL + fault proxy + bridge (code: swarm/faults.py, sim/sitl/faults.py).")
+        description="Runs of SITL + fault proxy + bridge (code: swarm/faults/).")
     sub = p.add_subparsers(dest="fault_command", metavar="RUN", required=True)
     loss = sub.add_parser(
         "loss", help="success rate of a policy flown through a lossy, delaying, reordering link",
@@ -57,7 +57,7 @@ def register(subparsers) -> None:
                     "knobs): latency 200 ms; GPS noise 1 m / 0.3 m/s; wind 2 m/s (direction drawn per episode) + "
                     "0.5 m/s gusts; 10%% of telemetry and setpoints lost; 10%% duplicated; telemetry at 1 Hz; and "
                     "all of latency, noise, wind and loss at once; and a 0.5 m/s breeze alone and in place of the wind in 'all' (the paper's pursuers fly 1-2.5 m/s). Prints one row per condition with its share of "
-                    "the clean capture rate and a paired (McNemar) test against clean (code: swarm/sensor_faults.py).")
+                    "the clean capture rate and a paired (McNemar) test against clean (code: swarm/faults/sensors.py).")
     sensors.add_argument("--conditions", default="clean,latency,noise,wind,loss,duplicate,slow,all",
                          type=sensor_conditions, metavar="C,C,...",
                          help="conditions to fly (clean always first): clean, latency, noise, wind, loss, duplicate, "
@@ -75,7 +75,7 @@ def register(subparsers) -> None:
         "parity", help="a policy in-process and through MAVLink on the same episodes: how far they drift",
         description="Each episode flown by sim.step alone and by the bridge through a lockstep SITL (velocity + yaw "
                     "setpoints), with the largest position difference and the first step it passes 1 mm and 1 m "
-                    "(code: swarm/parity_run.py).")
+                    "(code: swarm/faults/parity.py).")
     parity.add_argument("--episodes", type=options.episodes, default=10, help="episodes")
     parity.add_argument("--seed", type=options.seed, default=2000, help="episode seed")
     parity.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
@@ -106,8 +106,8 @@ def loss_rates(text: str) -> list[float]:
 
 
 def sensor_conditions(text: str) -> list[str]:
-    """A type: comma-separated condition names of swarm.sensor_faults.CONDITIONS; clean first, once each."""
-    from swarm.sensor_faults import CONDITIONS
+    """A type: comma-separated condition names of swarm.faults.sensors.CONDITIONS; clean first, once each."""
+    from swarm.faults.sensors import CONDITIONS
 
     known = tuple(CONDITIONS)
     names = [x.strip() for x in text.split(",") if x.strip()]
@@ -118,8 +118,8 @@ def sensor_conditions(text: str) -> list[str]:
 
 
 def run_sensors(args: argparse.Namespace) -> int:
-    from swarm.faults import in_process_reference
-    from swarm.sensor_faults import TARGET_SHARE, as_json, fly_episode, summarise, table
+    from swarm.faults.loss import in_process_reference
+    from swarm.faults.sensors import TARGET_SHARE, as_json, fly_episode, summarise, table
 
     cfg, spec, pursuers, evader = _policies(args)
     print(f"swarm faults sensors: pursuers={spec} evader={args.evader}, {args.episodes} episodes per condition, "
@@ -174,7 +174,7 @@ def _create(path: str):
 def run_loss(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from swarm.faults import fly_episode, in_process_reference, summarise
+    from swarm.faults.loss import fly_episode, in_process_reference, summarise
 
     rates = args.rates
     cfg, spec, pursuers, evader = _policies(args)
@@ -216,7 +216,7 @@ def run_loss(args: argparse.Namespace) -> int:
 def run_parity(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
-    from swarm.parity_run import compare, table
+    from swarm.faults.parity import compare, table
 
     cfg, spec, pursuers, evader = _policies(args)
     print(f"swarm faults parity: pursuers={spec} evader={args.evader}, {args.episodes} episodes of seed "
@@ -238,7 +238,7 @@ def run_parity(args: argparse.Namespace) -> int:
 
 
 def run_soak(args: argparse.Namespace) -> int:
-    from swarm.faults import soak
+    from swarm.faults.soak import soak
 
     print(f"swarm faults soak: {args.vehicles} vehicles (SITL child process, real time), bridge at {args.rate:g} Hz "
           f"for {args.seconds:g} s", flush=True)

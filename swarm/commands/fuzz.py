@@ -16,7 +16,7 @@ def register(subparsers) -> None:
         description="Serves a SITL held still (lockstep, vehicles armed in GUIDED, the world waiting for a "
                     "setpoint) and sends it hostile input over TCP in batches; after each batch every link must "
                     "answer a probe and no vehicle or world state may have changed. Prints frames tried, crashes "
-                    "and state changes; exits 1 if either is not 0. Kinds: sim/sitl/fuzz_frames.py.")
+                    "and state changes; exits 1 if either is not 0. Kinds: swarm/fuzz/frames.py.")
     sub = p.add_subparsers(dest="target", metavar="TARGET", required=True)
     s = sub.add_parser("sitl", help="fuzz the SITL", description=p.description)
     s.add_argument("--frames", type=options.non_negative_int, default=0, metavar="N",
@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
 
     from policies.scripted import evader
     from sim.config import ScenarioConfig
-    from sim.sitl.fuzz import FuzzError, run_fuzz
+    from swarm.fuzz.sitl import FuzzError, run_fuzz
     from swarm.errors import UserError
 
     if args.frames == 0 and args.seconds == 0:
@@ -92,8 +92,8 @@ def run(args: argparse.Namespace) -> int:
 def run_bridge(args: argparse.Namespace) -> int:
     from policies.scripted import evader, pursuers
     from sim.config import ScenarioConfig
-    from sim.sitl.fuzz_frames import HostileTelemetry
-    from swarm.bridge_fuzz import fuzz_bridge
+    from swarm.fuzz.bridge import fuzz_bridge
+    from swarm.fuzz.frames import HostileTelemetry
 
     cfg = ScenarioConfig()
     options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")

@@ -1,11 +1,11 @@
-"""`swarm faults parity` (swarm/parity_run.py): the same episode in-process and through MAVLink; the first tick
+"""`swarm faults parity` (swarm/faults/parity.py): the same episode in-process and through MAVLink; the first tick
 differs by the wire's precision only, and the table says when the flights part."""
 
 from __future__ import annotations
 
 from policies.scripted import evader, pursuers
 from sim.config import ScenarioConfig
-from swarm.parity_run import THRESHOLDS_M, compare, table
+from swarm.faults.parity import THRESHOLDS_M, compare, table
 
 
 def test_the_first_tick_differs_by_the_wire_only_and_the_table_reports_the_parting():

@@ -6,7 +6,7 @@ import time
 
 import pytest
 
-from sim.sitl.faults import FaultProxy, LinkFaults
+from swarm.faults.proxy import FaultProxy, LinkFaults
 from sim.sitl.wire import mavlink as M
 from tests.hardening.signing_client import signed_client
 from tests.sitl.client import Client

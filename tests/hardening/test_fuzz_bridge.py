@@ -6,8 +6,8 @@ from __future__ import annotations
 import pytest
 
 from policies.scripted import evader, pursuers
-from sim.sitl.fuzz_frames import HostileTelemetry
-from swarm.bridge_fuzz import fuzz_bridge
+from swarm.fuzz.bridge import fuzz_bridge
+from swarm.fuzz.frames import HostileTelemetry
 
 NOT_NAN = tuple(k for k in HostileTelemetry.KINDS if k != "nan_telemetry")
 

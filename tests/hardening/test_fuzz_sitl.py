@@ -8,8 +8,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from policies.scripted import evader
-from sim.sitl import fuzz_frames as ff
-from sim.sitl.fuzz import FuzzReport, FuzzTarget, run_fuzz, run_items, sitl_state
+from swarm.fuzz import frames as ff
+from swarm.fuzz.sitl import FuzzReport, FuzzTarget, run_fuzz, run_items, sitl_state
 
 SMALL_KINDS = sorted(set(ff.kinds(signed=False)) - {"flood_bytes", "flood_frames"})
 

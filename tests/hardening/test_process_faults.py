@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from sim.sitl.faults import FaultProxy, LinkFaults
+from swarm.faults.proxy import FaultProxy, LinkFaults
 
 SPEEDUP = 5.0
 RATE_HZ = SPEEDUP / 0.5          # one bridge tick per world step (dt = 0.5 s)

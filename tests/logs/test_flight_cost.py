@@ -1,7 +1,7 @@
 """The logging-cost figure of `swarm bench log`: a lockstep SITL + bridge episode flown with and without logging in
 the same run (real sockets, a real MCAP file), the same episode each time."""
 
-from swarm.log_cost import fly_once, run_flight_log_cost
+from swarm.bench.log import fly_once, run_flight_log_cost
 
 
 def test_flight_log_cost_flies_the_same_episode_with_and_without_logging():

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from logs.bench import run_bench_log
+from swarm.bench.log_rates import run_bench_log
 from logs.plots import training_series, write_plots
 from logs.reader import open_run
 

@@ -16,7 +16,7 @@ def _one_thread():
 
 
 def test_bench_train_json_figures(capsys):
-    from swarm.train_bench import TARGET_LEARNER_SAMPLES_PER_S, TARGET_ROLLOUT_WORLD_STEPS_PER_S, run_bench_train
+    from swarm.bench.train import TARGET_LEARNER_SAMPLES_PER_S, TARGET_ROLLOUT_WORLD_STEPS_PER_S, run_bench_train
 
     args = argparse.Namespace(worlds=8, batch_size=64, seconds=0.6, rounds=2, bf16=None, threads=1, seed=0,
                               json=True)

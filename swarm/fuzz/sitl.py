@@ -12,7 +12,7 @@ the episode, its step count, every UAV's position, speed, heading, presence and 
 
 A crash is the serving thread raising or dying, or a link that stops answering: after every batch each hostile
 connection gets zero padding (which completes any partial frame) and a TIMESYNC probe with a fresh nonce, and
-must echo it within `probe_timeout_s`. Kinds of input: `sim.sitl.fuzz_frames`.
+must echo it within `probe_timeout_s`. Kinds of input: `swarm.fuzz.frames`.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from sim.config import ScenarioConfig
 from sim.mavlink.signing import signing_timestamp
-from sim.sitl import fuzz_frames as ff
+from swarm.fuzz import frames as ff
 from sim.sitl.server import Sitl, SitlOptions
 from sim.sitl.telemetry import STREAMABLE
 from sim.sitl.wire import mavlink

@@ -1,5 +1,5 @@
-"""`swarm bench log`: the log benchmark (`logs.bench`, messages per second) and what logging costs a lockstep SITL +
-bridge run, measured with and without logging in the same run.
+"""`swarm bench log`: the log benchmark (`swarm.bench.log_rates`, messages per second) and what logging costs a
+lockstep SITL + bridge run, measured with and without logging in the same run.
 
 The flight case lives here, on the floor that may wire the SITL, the bridge and the log together (`logs/` imports
 neither `bridge/` nor `sim.sitl`). It flies the episode `swarm demo` flies, the same way: a lockstep SITL serving
@@ -140,8 +140,8 @@ def run_flight_log_cost(rounds: int = ROUNDS, seed: int = SEED, n_pursuers: int 
 
 
 def run_bench_log(json_out: bool = False, n: int = 60_000, rounds: int = ROUNDS) -> dict:
-    """`swarm bench log`: logs.bench's message rates, then the logging cost of a lockstep SITL + bridge run."""
-    from logs.bench import run_bench_log as message_rates
+    """`swarm bench log`: swarm.bench.log_rates' message rates, then the logging cost of a lockstep SITL + bridge run."""
+    from swarm.bench.log_rates import run_bench_log as message_rates
 
     if json_out:
         with contextlib.redirect_stdout(io.StringIO()):

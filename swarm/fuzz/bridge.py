@@ -1,5 +1,5 @@
 """Fuzz the bridge's telemetry input: the same lockstep episode flown twice, once clean and once with hostile frames
-injected after real telemetry (`sim.sitl.fuzz_frames.HostileTelemetry` through a `sim.sitl.faults.FaultProxy`).
+injected after real telemetry (`swarm.fuzz.frames.HostileTelemetry` through a `swarm.faults.proxy.FaultProxy`).
 
 In lockstep the bridge is deterministic in what it reads, so if it ignores every hostile frame the two runs give
 the same trajectory bit for bit. Figures: frames injected (by kind), crashes (the bridge raised, ended otherwise
@@ -48,7 +48,7 @@ class BridgeFuzzReport:
 def fly_once(cfg: ScenarioConfig, pursuers, evader, seed: int, n_pursuers: int, steps: int, inject=None) -> Flight:
     from bridge.errors import BridgeError
     from bridge.session import Bridge, BridgeOptions
-    from sim.sitl.faults import FaultProxy
+    from swarm.faults.proxy import FaultProxy
     from sim.sitl.server import Sitl, SitlOptions
 
     sitl = Sitl(cfg, SitlOptions(n_pursuers=n_pursuers, seed=seed, tcp_base_port=0, lockstep=True, speedup=50.0,
@@ -79,7 +79,7 @@ def fly_once(cfg: ScenarioConfig, pursuers, evader, seed: int, n_pursuers: int, 
 
 def fuzz_bridge(cfg: ScenarioConfig, pursuers, evader, steps: int = 100, seed: int = 0, n_pursuers: int = 3,
                 rate: float = 0.3, kinds: tuple[str, ...] | None = None) -> BridgeFuzzReport:
-    from sim.sitl.fuzz_frames import HostileTelemetry
+    from swarm.fuzz.frames import HostileTelemetry
 
     clean = fly_once(cfg, pursuers, evader, seed, n_pursuers, steps)
     hostile = HostileTelemetry(seed, rate, kinds or HostileTelemetry.KINDS)

@@ -5,8 +5,8 @@
    server (a stream more than one interval late), and the server's CPU use (fraction of one core).
 2. Lockstep: 6 vehicles in GUIDED, a client that answers every step's telemetry with a setpoint at once.
    Reported: world steps per second (target >= 200) and lockstep timeouts (target 0).
-The enemy is a tiny built-in policy (it circles), so the figures measure the SITL and not a policy; the sim
-package's own benchmark covers the step. No episode ends during a measurement (no NFZs, long time limit).
+The enemy is a tiny built-in policy (it circles), so the figures measure the SITL and not a policy; `swarm
+bench sim` covers the step. No episode ends during a measurement (no NFZs, long time limit).
 """
 
 from __future__ import annotations
@@ -20,43 +20,11 @@ import time
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.encircle import assign_slots
-from sim.scenario import sample_worlds
 from sim.sitl.server import Sitl, SitlOptions
-from sim.world import World
+from swarm.bench.fixtures import bench_scenario, circling_evader, grid_world
 
 REALTIME_VEHICLES, REALTIME_RATE_HZ, REALTIME_SECONDS = 100, 10.0, 8.0
 LOCKSTEP_VEHICLES, LOCKSTEP_SECONDS = 6, 5.0
-
-
-def _bench_cfg() -> ScenarioConfig:
-    return ScenarioConfig(n_nfz=0, time_limit_s=1e5)
-
-
-def circling_evader(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """The enemy circles at its minimum speed and the turn-rate limit (stays clear of everything)."""
-    actions = np.zeros((world.batch_size, world.n_agents, 2))
-    actions[:, -1, 0] = (cfg.evader_speed_min_m_s - world.speed_m_s[:, -1]) / cfg.dt_s
-    actions[:, -1, 1] = cfg.heading_rate_max_rad_s
-    return actions
-
-
-def grid_world(cfg: ScenarioConfig, n: int) -> World:
-    """n pursuers on a grid 40 m apart (no collisions while they circle), the enemy from a sampled world."""
-    base = sample_worlds(cfg, np.random.default_rng(0), 1, 1)
-    A = n + 1
-    side = int(np.ceil(np.sqrt(n)))
-    grid = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n] * 40.0 + 40.0
-    pos = np.zeros((1, A, 2))
-    pos[0, :n], pos[0, -1] = grid, base.pos_m[0, -1]
-    speed = np.full((1, A), cfg.pursuer_speed_min_m_s)
-    speed[0, -1] = cfg.evader_speed_min_m_s
-    world = World(pos_m=pos, speed_m_s=speed, heading_rad=np.zeros((1, A)), alive=np.ones((1, A), bool),
-                  present=np.ones((1, A), bool), slot=np.full((1, A), -1, dtype=np.int64),
-                  n_slots=np.zeros(1, dtype=np.int64), pa_center_m=base.pa_center_m, pa_radius_m=base.pa_radius_m,
-                  nfz_center_m=base.nfz_center_m, nfz_radius_m=base.nfz_radius_m, nfz_present=base.nfz_present,
-                  step=np.zeros(1, dtype=np.int64), outcome=np.zeros(1, dtype=np.int8))
-    return assign_slots(world)
 
 
 # -- clients (run in a child process) ----------------------------------------------------------------
@@ -176,7 +144,7 @@ def _run(cfg: ScenarioConfig, n: int, options: SitlOptions, client, seconds: flo
 
 
 def bench_realtime() -> dict:
-    cfg = _bench_cfg()
+    cfg = bench_scenario()
     marks: list = []
     sitl, result = _run(cfg, REALTIME_VEHICLES, SitlOptions(n_pursuers=REALTIME_VEHICLES, tcp_base_port=0),
                         _realtime_client, REALTIME_SECONDS, marks)
@@ -196,7 +164,7 @@ def bench_realtime() -> dict:
 
 
 def bench_lockstep() -> dict:
-    cfg = _bench_cfg()
+    cfg = bench_scenario()
     opts = SitlOptions(n_pursuers=LOCKSTEP_VEHICLES, tcp_base_port=0, lockstep=True, lockstep_timeout_s=1.0,
                        speedup=50.0)
     sitl, result = _run(cfg, LOCKSTEP_VEHICLES, opts, _lockstep_client, LOCKSTEP_SECONDS)

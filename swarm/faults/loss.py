@@ -1,24 +1,17 @@
-"""Fault runs of the whole stack (SITL + fault proxy + bridge): success rate against link loss, and a soak.
+"""`swarm faults loss`: success rate of the whole stack (SITL + fault proxy + bridge) against link loss.
 
-- loss runs (`fly_episode`): for each loss rate, the same episodes (seed S, episodes 0..N-1,
-  `sim.evaluate.episode_worlds`) flown by the bridge through a `sim.sitl.faults.FaultProxy` to a SITL. The link
-  is set up clean and turns lossy (plus delay and jitter) when the bridge starts flying, so the figure is the
-  policy's tolerance of a lossy link in flight (a lossy set-up is tested apart). The SITL runs in real time x F
-  and the bridge at one tick per world step with acceleration + yaw-rate setpoints (velocity + yaw setpoints
-  are integrated over the bridge's wall-clock period, right only at F = 1). `realtime=False` uses a lockstep SITL
-  with a short step timeout and the bridge ticking on telemetry instants (the parity set-up: at 0% loss it
-  equals the in-process reference, printed too; under loss the bridge rarely sees a complete instant).
-- `soak`: a real-time SITL with N vehicles in a child process (a grid of circling pursuers, no episode end) and
-  the bridge at R Hz for S seconds; memory (RSS of both processes) and the bridge's telemetry-to-setpoint latency
-  sampled over time.
+For each loss rate (`fly_episode`), the same episodes (seed S, episodes 0..N-1, `sim.evaluate.episode_worlds`)
+flown by the bridge through a `swarm.faults.proxy.FaultProxy` to a SITL. The link is set up clean and turns lossy
+(plus delay and jitter) when the bridge starts flying, so the figure is the policy's tolerance of a lossy link in
+flight (a lossy set-up is tested apart). The SITL runs in real time x F and the bridge at one tick per world step
+with acceleration + yaw-rate setpoints (velocity + yaw setpoints are integrated over the bridge's wall-clock
+period, right only at F = 1). `realtime=False` uses a lockstep SITL with a short step timeout and the bridge
+ticking on telemetry instants (the parity set-up: at 0% loss it equals the in-process reference, printed too;
+under loss the bridge rarely sees a complete instant). The soak (`swarm faults soak`) is `swarm.faults.soak`.
 """
 
 from __future__ import annotations
 
-import json
-import os
-import subprocess
-import sys
 import time
 from dataclasses import dataclass, field
 
@@ -65,7 +58,7 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: 
     from bridge.session import Bridge, BridgeOptions
     from bridge.setpoints import SetpointMode
     from sim.evaluate import episode_worlds
-    from sim.sitl.faults import FaultProxy, LinkFaults
+    from swarm.faults.proxy import FaultProxy, LinkFaults
     from sim.sitl.server import Sitl, SitlOptions
 
     world = episode_worlds(cfg, seed, k, 1, n_pursuers)
@@ -133,75 +126,3 @@ def in_process_reference(cfg: ScenarioConfig, pursuers, evader, seed: int, episo
     d = report.to_dict()
     captured = int(round(d["success"]["rate"] * episodes))
     return LossRow(-1.0, episodes, captured, {"CAPTURED": captured}, tuple(d["success"]["ci95"]))
-
-
-# -- soak ---------------------------------------------------------------------------------------------------------
-_SOAK_SITL = r"""
-import json, sys
-from sim.sitl.bench import _bench_cfg, circling_evader, grid_world
-from sim.sitl.server import Sitl, SitlOptions
-n = int(sys.argv[1])
-cfg = _bench_cfg()
-world = grid_world(cfg, n)
-sitl = Sitl(cfg, SitlOptions(n_pursuers=1, tcp_base_port=0, speedup=1.0), circling_evader,
-            world_factory=lambda k: world)
-print(json.dumps([e["tcp"] for e in sitl.open()]), flush=True)
-sitl.serve()
-"""
-
-
-def rss_mib(pid: int | str = "self") -> float:
-    """Resident memory of a process in MiB (Linux /proc)."""
-    try:
-        with open(f"/proc/{pid}/statm") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    except (OSError, ValueError, IndexError):
-        return float("nan")
-
-
-def soak(vehicles: int = 50, seconds: float = 600.0, rate_hz: float = 10.0, sample_s: float = 10.0,
-         say=print) -> dict:
-    """The soak run; a dict of samples and figures."""
-    from bridge.bench import circling
-    from bridge.session import Bridge, BridgeOptions
-    from sim.sitl.bench import _bench_cfg
-
-    cfg = _bench_cfg()
-    proc = subprocess.Popen([sys.executable, "-c", _SOAK_SITL, str(vehicles)], stdout=subprocess.PIPE, text=True)
-    samples: list[dict] = []
-    try:
-        urls = json.loads(proc.stdout.readline())
-        t0 = time.monotonic()
-        last = [-sample_s]
-
-        def sample() -> bool:
-            now = time.monotonic() - t0
-            if now - last[0] >= sample_s:
-                last[0] = now
-                row = {"t_s": round(now, 1), "bridge_rss_mib": round(rss_mib(), 1),
-                       "sitl_rss_mib": round(rss_mib(proc.pid), 1), "sitl_alive": proc.poll() is None}
-                samples.append(row)
-                say(f"  t {row['t_s']:7.1f} s  bridge RSS {row['bridge_rss_mib']:7.1f} MiB  SITL RSS "
-                    f"{row['sitl_rss_mib']:7.1f} MiB")
-            return False
-
-        bridge = Bridge(cfg, circling, BridgeOptions(urls, arm=True, rate_hz=rate_hz, duration_s=seconds,
-                                                     connect_timeout_s=30.0), say=lambda s: None)
-        report = bridge.fly(should_stop=sample).control
-    finally:
-        proc.kill()
-        proc.wait()
-    lat = np.array(report.latency_s) * 1e3
-    per_min = max(1, int(60 * rate_hz))
-    windows = [lat[i:i + per_min] for i in range(0, len(lat), per_min)]
-    return {
-        "vehicles": vehicles, "seconds": seconds, "rate_hz": rate_hz, "ticks": report.ticks,
-        "missed_ticks": report.missed_ticks, "lost": report.lost, "ended": report.ended,
-        "latency_ms": {"p50": float(np.percentile(lat, 50)) if len(lat) else None,
-                       "p99": float(np.percentile(lat, 99)) if len(lat) else None,
-                       "max": float(lat.max()) if len(lat) else None},
-        "latency_by_minute_ms": [{"minute": i, "p50": round(float(np.percentile(w, 50)), 2),
-                                  "p99": round(float(np.percentile(w, 99)), 2)} for i, w in enumerate(windows)
-                                 if len(w)],
-        "memory": samples,
-    }

@@ -1,7 +1,7 @@
 """The figures behind docs/SCALING.md: one generation's rollout in this process and on 1..N local Ray workers, the
 learner's share of a generation, the per-world cost and what goes over the wire.
 
-    .venv/bin/python -m policies.scaling_bench [--config policies/pretrained/gm_td3.toml] [--workers 1 2]
+    .venv/bin/python -m swarm.bench.scaling [--config policies/pretrained/gm_td3.toml] [--workers 1 2]
         [--generations 3] [--json OUT]
 
 Rollouts are timed after one warm-up generation per mode (Ray workers import torch and load the plan type on
@@ -21,10 +21,11 @@ import numpy as np
 import torch
 
 from policies.config import TrainConfig
+from policies.loader import PRETRAINED_DIR
 from policies.rollout import fly, transfer_bytes
 from policies.train import Trainer
 
-DEFAULT_CONFIG = Path(__file__).parent / "pretrained" / "gm_td3.toml"
+DEFAULT_CONFIG = PRETRAINED_DIR / "gm_td3.toml"
 
 
 def time_rollouts(cfg: TrainConfig, generations: int, pool=None) -> dict:

@@ -6,7 +6,8 @@
    telemetry and encoding its setpoints with pymavlink alone (no sockets, no world, no policy).
 2. Rate: a real-time SITL with 50 vehicles, the bridge at 10 Hz for a few seconds on one core. Reported: ticks,
    missed ticks (target 0), mean tick cost as a fraction of the period.
-The policy circles every UAV (it costs nothing), so the figures measure the bridge. 50 vehicles are more than
+The SITL is `python -m swarm.bench.grid_sitl` (a grid of circling pursuers); the policy circles every UAV
+(`swarm.bench.fixtures.circling`: it costs nothing), so the figures measure the bridge. 50 vehicles are more than
 one world's n_pursuers_max, so they fly as teams of n_pursuers_max (B worlds, one policy call).
 """
 
@@ -14,8 +15,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -24,40 +23,12 @@ from bridge.session import Bridge, BridgeOptions
 from bridge.wire import mavlink as M, new_codec
 from sim.config import ScenarioConfig
 from sim.world import World
+from swarm.bench import grid_sitl
+from swarm.bench.fixtures import bench_scenario, circling
 
 LATENCY_SIZES = (6, 50)
 LATENCY_TICKS = 300
 RATE_VEHICLES, RATE_HZ, RATE_SECONDS = 50, 10.0, 6.0
-
-# The SITL runs in a child process (the bridge never imports sim.sitl): a grid of N circling pursuers.
-_SITL = r"""
-import json, sys
-from sim.sitl.bench import _bench_cfg, circling_evader, grid_world
-from sim.sitl.server import Sitl, SitlOptions
-n, lockstep = int(sys.argv[1]), sys.argv[2] == "1"
-cfg = _bench_cfg()
-world = grid_world(cfg, n)
-sitl = Sitl(cfg, SitlOptions(n_pursuers=1, tcp_base_port=0, lockstep=lockstep, speedup=1.0), circling_evader,
-            world_factory=lambda k: world)
-print(json.dumps([e["tcp"] for e in sitl.open()]), flush=True)
-sitl.serve()
-"""
-
-
-def circling(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    actions = np.zeros((world.batch_size, world.n_agents, 2))
-    actions[..., 0] = (cfg.pursuer_speed_min_m_s - world.speed_m_s) / cfg.dt_s
-    actions[..., 1] = cfg.heading_rate_max_rad_s
-    return actions
-
-
-def _start_sitl(n: int, lockstep: bool, core: int | None):
-    proc = subprocess.Popen([sys.executable, "-c", _SITL, str(n), "1" if lockstep else "0"],
-                            stdout=subprocess.PIPE, text=True)
-    if core is not None and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(proc.pid, {core})
-    urls = json.loads(proc.stdout.readline())
-    return proc, urls
 
 
 def _cores() -> tuple[int | None, int | None]:
@@ -104,14 +75,14 @@ def codec_reference_s(n: int, repeats: int = 200) -> float:
 
 def run_bench_bridge(json_out: bool = False, latency_ticks: int = LATENCY_TICKS, rate_seconds: float = RATE_SECONDS,
                      sizes: tuple[int, ...] = LATENCY_SIZES) -> dict:
-    cfg = ScenarioConfig(n_nfz=0, time_limit_s=1e5)
+    cfg = bench_scenario()
     bridge_core, sitl_core = _cores()
     if bridge_core is not None and sitl_core is not None and bridge_core != sitl_core:
         os.sched_setaffinity(0, {bridge_core})
     result = {"machine": f"{os.cpu_count()} CPUs", "latency": [], "rate": {}}
     try:
         for n in sizes:
-            proc, urls = _start_sitl(n, True, sitl_core)
+            proc, urls = grid_sitl.start(n, True, sitl_core)
             try:
                 report = _fly(cfg, urls, sync=True, ticks=latency_ticks)
             finally:
@@ -123,7 +94,7 @@ def run_bench_bridge(json_out: bool = False, latency_ticks: int = LATENCY_TICKS,
                    "p99_ms": float(np.percentile(lat, 99)), "reference_codec_ms": ref}
             row["p50_ratio"], row["p99_ratio"] = row["p50_ms"] / ref, row["p99_ms"] / ref
             result["latency"].append(row)
-        proc, urls = _start_sitl(RATE_VEHICLES, False, sitl_core)
+        proc, urls = grid_sitl.start(RATE_VEHICLES, False, sitl_core)
         try:
             report = _fly(cfg, urls, sync=False, rate_hz=RATE_HZ, duration_s=rate_seconds)
         finally:

@@ -12,12 +12,13 @@ import json
 import statistics
 import time
 from contextlib import contextmanager
-from pathlib import Path
 
 import numpy as np
 import torch
 
-CONFIG = Path(__file__).resolve().parent.parent / "policies" / "pretrained" / "gm_td3.toml"
+from policies.loader import PRETRAINED_DIR
+
+CONFIG = PRETRAINED_DIR / "gm_td3.toml"
 ROUNDS = 5
 FORWARD_REPEATS = 200   # forward passes per timing of the forward alone
 

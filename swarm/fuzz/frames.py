@@ -32,11 +32,10 @@ import struct
 from dataclasses import dataclass, field
 
 from sim.mavlink.signing import signing_timestamp
-from sim.sitl.commands import FORCE_ARM_MAGIC
-from sim.sitl.commands import _COMMANDS as HANDLED_COMMANDS
+from sim.sitl.commands import FORCE_ARM_MAGIC, HANDLED_COMMANDS
 from sim.sitl.streams import STREAM_GROUPS
 from sim.sitl.telemetry import STREAMABLE
-from sim.sitl.vehicle import _HANDLERS as HANDLED_MESSAGES
+from sim.sitl.vehicle import HANDLED_MESSAGES
 from sim.sitl.wire import mavlink
 
 M = mavlink
@@ -445,7 +444,7 @@ TELEMETRY_FLOATS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("
 
 
 class HostileTelemetry:
-    """`inject(index, msg)` for `sim.sitl.faults.FaultProxy`: after a vehicle's frame, with probability `rate`,
+    """`inject(index, msg)` for `swarm.faults.proxy.FaultProxy`: after a vehicle's frame, with probability `rate`,
     hostile frames a client must not act on: noise and broken copies of that very frame (bad CRC, a changed byte,
     a changed length, cut short), unknown ids, unknown incompat flags, the frame re-sent from another system or
     component with random contents, and LOCAL_POSITION_NED / ATTITUDE of the vehicle with NaN or infinite fields.
