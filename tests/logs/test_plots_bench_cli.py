@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from swarm.bench.log_rates import run_bench_log
 from logs.plots import training_series, write_plots
 from logs.reader import open_run
+from swarm.bench.log_rates import run_bench_log
 
 ROOT = Path(__file__).resolve().parent.parent.parent
 SWARM = str(Path(sys.executable).parent / "swarm")
