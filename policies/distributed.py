@@ -2,7 +2,7 @@
 
     pool = RayPool.start("auto", workers=16)        # join a running cluster (None: start one on this machine)
     train(cfg, out, pool=pool)                      # each generation's worlds split over the workers
-    results = pool.run_episodes(cfg, pursuers, evader, episodes, seed, n_pursuers, batch_size)
+    results = pool.run_episodes(cfg, pursuers, evader, episodes, seed, batch_size)
     pool.close()
 
 Per generation the driver puts one `RolloutPlan` (all actors' weights and the generation's work items) in the
@@ -60,8 +60,8 @@ class RolloutWorker:
         return fly(plan, ids)
 
     def episodes(self, job: dict, first: int, count: int) -> dict[str, np.ndarray]:
-        return run_episodes(job["cfg"], job["pursuers"], job["evader"], count, job["seed"], job["n_pursuers"],
-                            job["batch_size"], first=first)
+        return run_episodes(job["cfg"], job["pursuers"], job["evader"], count, job["seed"],
+                            batch_size=job["batch_size"], first=first)
 
 
 class RayPool:
@@ -109,11 +109,12 @@ class RayPool:
         parts = self._map("fly", ref, [(s,) for s in slices], f"generation {plan.generation + 1}")
         return merge(parts)
 
-    def run_episodes(self, cfg, pursuers, evader, episodes: int, seed: int, n_pursuers: int | None = None,
-                     batch_size: int = 500, progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
-        """`sim.evaluate.run_episodes` with its batches spread over the workers: the same arrays."""
+    def run_episodes(self, cfg, pursuers, evader, episodes: int, seed: int, batch_size: int = 500,
+                     progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+        """`sim.evaluate.run_episodes` with its batches spread over the workers: the same arrays (a fixed team
+        size is the config's, ScenarioConfig.with_team_size)."""
         job = self.ray.put({"cfg": cfg, "pursuers": pursuers, "evader": evader, "seed": seed,
-                            "n_pursuers": n_pursuers, "batch_size": batch_size})
+                            "batch_size": batch_size})
         items = [(first, min(batch_size, episodes - first)) for first in range(0, episodes, batch_size)]
         done = progress and (lambda args: progress(args[1]))
         parts = self._map("episodes", job, items, f"evaluation (seed {seed})", done)

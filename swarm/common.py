@@ -25,8 +25,9 @@ def add_scenario_args(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--nfz", type=options.scenario_field("n_nfz"), metavar="K",
                    help=f"number of no-fly zones (default: the scenario's, {built_in.n_nfz} built in)")
     g.add_argument("--n-pursuers", type=options.positive_int, metavar="N",
-                   help=f"pursuers per episode, at most the scenario's n_pursuers_max (default: drawn from "
-                        f"{built_in.n_pursuers_min}..{built_in.n_pursuers_max} per episode)")
+                   help=f"a fixed team of N pursuers in every episode: sets the scenario's n_pursuers_min and "
+                        f"n_pursuers_max to N, at most its n_pursuers_max (default: the scenario's; built in, drawn "
+                        f"from {built_in.n_pursuers_min}..{built_in.n_pursuers_max} per episode)")
 
 
 def load_scenario(path: str | Path) -> ScenarioConfig:
@@ -79,7 +80,9 @@ def _one_line(text: str, limit: int = 300) -> str:
 
 
 def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
-    """The scenario of --scenario with --speed-ratio / --nfz applied; --n-pursuers checked against it."""
+    """The scenario of --scenario with --speed-ratio / --nfz applied, and --n-pursuers N as a fixed team:
+    n_pursuers_min = n_pursuers_max = N in the scenario's own slots (ScenarioConfig.with_team_size), at most its
+    n_pursuers_max."""
     cfg = load_scenario(args.scenario) if getattr(args, "scenario", None) else ScenarioConfig()
     flags = {"speed_ratio": ("--speed-ratio", getattr(args, "speed_ratio", None)),
              "n_nfz": ("--nfz", getattr(args, "nfz", None))}
@@ -90,9 +93,16 @@ def scenario_from_args(args: argparse.Namespace) -> ScenarioConfig:
         except ConfigError as err:    # e.g. a ratio that leaves the enemy's max speed under its min speed
             named = " ".join(f"{flag} {value}" for flag, value in flags.values() if value is not None)
             raise UserError(f"{named}: {err}") from None
-    options.check_range("--n-pursuers", getattr(args, "n_pursuers", None), 1, cfg.n_pursuers_max,
-                        "the scenario's n_pursuers_max")
-    return cfg
+    return with_team_size_arg(cfg, "--n-pursuers", getattr(args, "n_pursuers", None))
+
+
+def with_team_size_arg(cfg: ScenarioConfig, option: str, n: int | None) -> ScenarioConfig:
+    """`cfg` with the fixed team of `option` N (None: `cfg`), refused in one line above the scenario's slots."""
+    if n is None:
+        return cfg
+    options.check_range(option, n, 1, cfg.n_pursuer_slots, "the scenario's n_pursuers_max"
+                        if cfg.pursuer_slots is None else "the scenario's pursuer_slots")
+    return cfg.with_team_size(n)
 
 
 def sitl_origin(cfg: ScenarioConfig, default=None):

@@ -30,11 +30,11 @@ def run_suite(args: argparse.Namespace, cfg, pursuer_spec: str, pursuers, baseli
         return bars[0].update
 
     try:
-        results = fly_suite(cfg, pursuers, args.episodes, args.seed, args.n_pursuers, args.batch,
+        results = fly_suite(cfg, pursuers, args.episodes, args.seed, batch_size=args.batch,
                             load=load_policy_arg, run=run, progress=progress)
         base = None
         if baseline is not None:
-            base = fly_suite(cfg, baseline, args.episodes, args.seed, args.n_pursuers, args.batch,
+            base = fly_suite(cfg, baseline, args.episodes, args.seed, batch_size=args.batch,
                              load=load_policy_arg, run=run, progress=lambda n: progress(f"{args.paired_with} vs {n}"))
     finally:
         for bar in bars:

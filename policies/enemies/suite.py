@@ -33,8 +33,7 @@ def member_names(specs: tuple[str, ...] = SUITE) -> list[str]:
     return [spec_name(s) for s in specs]
 
 
-def fly_suite(cfg: ScenarioConfig, pursuers, episodes: int, seed: int, n_pursuers: int | None = None,
-              batch_size: int = 500, load: Callable | None = None, run: Callable = run_episodes,
+def fly_suite(cfg: ScenarioConfig, pursuers, episodes: int, seed: int, batch_size: int = 500, load: Callable | None = None, run: Callable = run_episodes,
               progress: Callable[[str], Callable[[int], None] | None] | None = None,
               specs: tuple[str, ...] = SUITE) -> dict[str, dict[str, np.ndarray]]:
     """Fly `pursuers` against every member on episodes 0..episodes-1 of `seed` (the same episodes for each: episode i
@@ -46,7 +45,7 @@ def fly_suite(cfg: ScenarioConfig, pursuers, episodes: int, seed: int, n_pursuer
     out = {}
     for spec, name in zip(specs, member_names(specs)):
         enemy = load(spec, cfg, "evader")
-        out[name] = run(cfg, pursuers, enemy, episodes, seed, n_pursuers, batch_size,
+        out[name] = run(cfg, pursuers, enemy, episodes, seed, batch_size=batch_size,
                         progress=progress(name) if progress else None)
     return out
 

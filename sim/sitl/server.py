@@ -90,7 +90,8 @@ def is_loopback(host: str) -> bool:
 
 class Sitl:
     """Serve one world. `evader` flies the enemy; `world_factory(k)` gives episode k's world (B = 1); the
-    default samples it from `np.random.default_rng(seed + k)` with `n_pursuers` pursuers, as the env does.
+    default samples it from `np.random.default_rng(seed + k)` for a fixed team of `options.n_pursuers`
+    (`cfg.with_team_size`), as the env does.
     Hooks (called in the serving thread): `on_step(episode, step_result, sim_time_s)` after every world step,
     `on_episode_end(episode)` when an episode ends."""
 
@@ -111,6 +112,7 @@ class Sitl:
                             f"address command the vehicles: give a signing key, or allow it explicitly "
                             f"(insecure_bind, swarm sitl --insecure-bind)")
         self.cfg, self.options, self.evader = cfg, options, evader
+        self._team_cfg = cfg.with_team_size(options.n_pursuers) if world_factory is None else None
         self._signing: dict[int, VehicleSigning] = {}   # by system id, when signing
         self.world_factory = world_factory or self._sample_world
         self.on_episode_end = on_episode_end
@@ -135,7 +137,7 @@ class Sitl:
 
     def _sample_world(self, k: int) -> World:
         rng = np.random.default_rng(self.options.seed + k)
-        return sample_worlds(self.cfg, rng, 1, self.options.n_pursuers)
+        return sample_worlds(self._team_cfg, rng, 1)
 
     # -- life ---------------------------------------------------------------------------------------
     def open(self) -> list[dict]:

@@ -72,12 +72,12 @@ def run(args: argparse.Namespace) -> int:
               f"smaller --batch to use them all", file=sys.stderr)
     try:
         with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
-            results = episodes(cfg, pursuers, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
+            results = episodes(cfg, pursuers, evader, args.episodes, args.seed, batch_size=args.batch,
                                progress=bar.update)
         if baseline is not None:
             with tqdm(total=args.episodes, desc=f"episodes ({args.paired_with})", unit="ep", disable=args.json,
                       leave=False) as bar:
-                base = episodes(cfg, baseline, evader, args.episodes, args.seed, args.n_pursuers, args.batch,
+                base = episodes(cfg, baseline, evader, args.episodes, args.seed, batch_size=args.batch,
                                 progress=bar.update)
     finally:
         if pool is not None:

@@ -18,7 +18,9 @@ def register(subparsers) -> None:
     p.add_argument("--scenario", metavar="TOML", type=options.existing_file,
                    help="scenario file (default: the built-in scenario)")
     p.add_argument("--n-pursuers", type=options.scenario_field("n_pursuers_max"), default=3, metavar="N",
-                   help="pursuers served")
+                   help="pursuers served, a fixed team of N in every episode: the scenario's n_pursuers_min and "
+                        "n_pursuers_max are set to N (default 3, the paper's smallest team, whatever the "
+                        "scenario's range)")
     p.add_argument("--nfz", type=options.scenario_field("n_nfz"), metavar="K",
                    help="number of no-fly zones (default: the scenario's n_nfz)")
     p.add_argument("--seed", type=options.seed, default=0, help="seed of episode 0; episode k uses seed+k")
@@ -67,17 +69,18 @@ def register(subparsers) -> None:
 
 
 def _scenario(args: argparse.Namespace):
-    """The scenario with the flags applied; n_pursuers_max is raised to --n-pursuers (the world's slot count)."""
+    """The scenario with the flags applied and the fixed team of --n-pursuers (default 3):
+    n_pursuers_min = n_pursuers_max = N, in the scenario's slots, raised to N if N is more."""
     from sim.config import ConfigError, ScenarioConfig
     from swarm.common import load_scenario
     from swarm.errors import UserError
 
     cfg = load_scenario(args.scenario) if args.scenario else ScenarioConfig()
     flags = {"n_nfz": ("--nfz", args.nfz), "speed_ratio": ("--speed-ratio", args.speed_ratio),
-             "n_pursuers_max": ("--n-pursuers", args.n_pursuers if args.n_pursuers > cfg.n_pursuers_max else None)}
-    changes = {name: value for name, (_, value) in flags.items() if value is not None}
+             "n_pursuers": ("--n-pursuers", args.n_pursuers)}
+    changes = {name: value for name, (_, value) in flags.items() if value is not None and name != "n_pursuers"}
     try:
-        return cfg.replace(**changes) if changes else cfg
+        return (cfg.replace(**changes) if changes else cfg).with_team_size(args.n_pursuers)
     except ConfigError as err:
         named = " ".join(f"{flag} {value}" for flag, value in flags.values() if value is not None)
         raise UserError(f"{named}: {err}") from None
