@@ -29,10 +29,9 @@ from sim.world import Outcome, World
 
 class BatchedPursuitEnv:
     def __init__(self, cfg: ScenarioConfig, batch_size: int, seed: int | np.random.SeedSequence = 0,
-                 n_pursuers: int | None = None, auto_reset: bool = True):
+                 auto_reset: bool = True):
         self.cfg = cfg
         self.batch_size = batch_size
-        self.n_pursuers = n_pursuers
         self.auto_reset = auto_reset
         self._seed = seed
         self.rng = np.random.default_rng(seed)
@@ -46,7 +45,7 @@ class BatchedPursuitEnv:
     def reset(self, seed: int | None = None) -> np.ndarray:
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        self.world = sample_worlds(self.cfg, self.rng, self.batch_size, self.n_pursuers)
+        self.world = sample_worlds(self.cfg, self.rng, self.batch_size)
         self._return[:] = 0.0
         return observe(self.world, self.cfg)
 
@@ -70,7 +69,7 @@ class BatchedPursuitEnv:
             info["episode_steps"] = world.step.copy()
             info["final_world"] = world
             if self.auto_reset:
-                world = reset_where(world, done, self.cfg, self.rng, self.n_pursuers)
+                world = reset_where(world, done, self.cfg, self.rng)
                 fresh = observe(world.index(np.flatnonzero(done)), self.cfg)
                 obs[done] = fresh
                 self._return[done] = 0.0

@@ -30,10 +30,10 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
-def episode_worlds(cfg: ScenarioConfig, seed: int, first: int, count: int,
-                   n_pursuers: int | None = None) -> World:
-    """Worlds of episodes first..first+count-1 of seed `seed`, one generator each."""
-    return World.concat([sample_worlds(cfg, np.random.default_rng([seed, i]), 1, n_pursuers)
+def episode_worlds(cfg: ScenarioConfig, seed: int, first: int, count: int) -> World:
+    """Worlds of episodes first..first+count-1 of seed `seed`, one generator each (a fixed team size is the
+    scenario's: `cfg.with_team_size(n)`)."""
+    return World.concat([sample_worlds(cfg, np.random.default_rng([seed, i]), 1)
                          for i in range(first, first + count)])
 
 
@@ -72,7 +72,7 @@ class EvalReport:
 
 
 def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
-                 n_pursuers: int | None = None, batch_size: int = 500,
+                 batch_size: int = 500,
                  progress: Callable[[int], None] | None = None, first: int = 0) -> dict[str, np.ndarray]:
     """Fly episodes first..first+episodes-1 to their end, `batch_size` at a time; returns per-episode outcome,
     steps, team size and losses (so a range split at multiples of `batch_size` and concatenated equals the
@@ -83,7 +83,7 @@ def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes
     lost = np.zeros(episodes, np.int64)
     for start in range(0, episodes, batch_size):
         count = min(batch_size, episodes - start)
-        world = episode_worlds(cfg, seed, first + start, count, n_pursuers)
+        world = episode_worlds(cfg, seed, first + start, count)
         rows = np.arange(start, start + count)          # row of each world still flying (episode first + row)
         n_start[rows] = world.alive[:, :-1].sum(axis=1)
         while len(rows):
@@ -148,7 +148,7 @@ def paired_capture(captured_a: np.ndarray, captured_b: np.ndarray) -> dict:
 
 
 def evaluate(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
-             n_pursuers: int | None = None, batch_size: int = 500,
+             batch_size: int = 500,
              progress: Callable[[int], None] | None = None) -> EvalReport:
-    results = run_episodes(cfg, pursuers, evader, episodes, seed, n_pursuers, batch_size, progress)
+    results = run_episodes(cfg, pursuers, evader, episodes, seed, batch_size, progress)
     return summarise(cfg, results, seed)

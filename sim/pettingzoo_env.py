@@ -29,13 +29,11 @@ from sim.world import Outcome, World, agent_names
 class PursuitParallelEnv(ParallelEnv):
     metadata = {"name": "swarm_pursuit_v0", "render_modes": ["rgb_array"], "is_parallelizable": True}
 
-    def __init__(self, cfg: ScenarioConfig | None = None, render_mode: str | None = None,
-                 n_pursuers: int | None = None):
+    def __init__(self, cfg: ScenarioConfig | None = None, render_mode: str | None = None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.cfg = cfg or ScenarioConfig()
         self.render_mode = render_mode
-        self.n_pursuers = n_pursuers
         self.possible_agents = agent_names(self.cfg.n_pursuer_slots)
         self._index = {name: i for i, name in enumerate(self.possible_agents)}
         self.agents: list[str] = []
@@ -57,7 +55,7 @@ class PursuitParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        self.world = sample_worlds(self.cfg, self._rng, 1, self.n_pursuers)
+        self.world = sample_worlds(self.cfg, self._rng, 1)
         present = self.world.present[0]
         self.agents = [name for name, p in zip(self.possible_agents, present) if p]
         obs = observe(self.world, self.cfg)[0]

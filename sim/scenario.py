@@ -25,17 +25,12 @@ _CANDIDATES = 64
 _EDGE_MARGIN_M = 10.0
 
 
-def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int,
-                  n_pursuers: int | np.ndarray | None = None) -> World:
-    """`batch_size` new worlds. `n_pursuers`: None draws rand(n_pursuers_min, n_pursuers_max) per world."""
+def sample_worlds(cfg: ScenarioConfig, rng: np.random.Generator, batch_size: int) -> World:
+    """`batch_size` new worlds in `cfg.n_pursuer_slots` slots, each with rand(n_pursuers_min, n_pursuers_max)
+    pursuers; a fixed team (min = max, `cfg.with_team_size`) takes nothing from the stream for its size."""
     B, U, K = batch_size, cfg.n_pursuer_slots, cfg.n_nfz
     A = U + 1
-    if n_pursuers is None:
-        n_per_world = rng.integers(cfg.n_pursuers_min, cfg.n_pursuers_max + 1, size=B)
-    else:
-        n_per_world = np.broadcast_to(np.asarray(n_pursuers, dtype=np.int64), (B,)).copy()
-        if (n_per_world < 1).any() or (n_per_world > U).any():
-            raise ValueError(f"n_pursuers must be in [1, {U}] (n_pursuers_max), got {np.unique(n_per_world)}")
+    n_per_world = rng.integers(cfg.n_pursuers_min, cfg.n_pursuers_max + 1, size=B)
 
     centre = np.array([cfg.width_m / 2, cfg.height_m / 2])
     pa = centre + (rng.random((B, 2)) - 0.5) * cfg.pa_region_m
@@ -135,8 +130,7 @@ def _sample_nfz(cfg, rng, pa, pos, present, K, fixed=()):
     return centers, radii, placed
 
 
-def reset_where(world: World, mask: np.ndarray, cfg: ScenarioConfig, rng: np.random.Generator,
-                n_pursuers: int | np.ndarray | None = None) -> World:
+def reset_where(world: World, mask: np.ndarray, cfg: ScenarioConfig, rng: np.random.Generator) -> World:
     """Replace the worlds where `mask` [B] is True by fresh ones; the others are untouched.
 
     Fresh worlds are drawn for the masked rows only, so the RNG stream depends on how many are reset.
@@ -145,9 +139,7 @@ def reset_where(world: World, mask: np.ndarray, cfg: ScenarioConfig, rng: np.ran
     count = int(mask.sum())
     if count == 0:
         return world
-    if n_pursuers is not None and np.ndim(n_pursuers):
-        n_pursuers = np.asarray(n_pursuers)[mask]
-    fresh = sample_worlds(cfg, rng, count, n_pursuers)
+    fresh = sample_worlds(cfg, rng, count)
     fields = {}
     for name in World.__dataclass_fields__:
         old = getattr(world, name).copy()

@@ -40,7 +40,7 @@ def circling(world: World, cfg: ScenarioConfig) -> np.ndarray:
 
 def grid_world(cfg: ScenarioConfig, n: int) -> World:
     """n pursuers on a grid 40 m apart (no collisions while they circle), the enemy from a sampled world."""
-    base = sample_worlds(cfg, np.random.default_rng(0), 1, 1)
+    base = sample_worlds(cfg.with_team_size(1), np.random.default_rng(0), 1)
     A = n + 1
     side = int(np.ceil(np.sqrt(n)))
     grid = np.stack(np.meshgrid(np.arange(side), np.arange(side)), -1).reshape(-1, 2)[:n] * 40.0 + 40.0

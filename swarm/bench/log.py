@@ -58,8 +58,8 @@ def fly_once(cfg, seed: int, n_pursuers: int, log_path: Path | None, rrd_path: P
             sink = RerunSink.create("bench", rrd_path=rrd_path, cfg=cfg)
         log = RunLog.open(log_path, run_metadata("bench", cfg, seed=seed, policy="pursuers=scripted evader=scripted"),
                           cfg=cfg, rerun_sink=sink)
-    sitl = start_sitl(cfg, None, seed, evader, lockstep=True,
-                      world_factory=lambda k: episode_worlds(cfg, seed, k, 1, n_pursuers))
+    team = cfg.with_team_size(n_pursuers)
+    sitl = start_sitl(cfg, seed, evader, lockstep=True, world_factory=lambda k: episode_worlds(team, seed, k, 1))
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
     t0, cpu0, child0 = time.perf_counter(), time.process_time(), _children_cpu_s()
     try:

@@ -42,7 +42,7 @@ def _rate(fn, min_time_s: float, repeats: int = 5) -> float:
 
 
 def _full_step(cfg: ScenarioConfig, batch: int):
-    world = sample_worlds(cfg, np.random.default_rng(0), batch, n_pursuers=cfg.n_pursuers_max)
+    world = sample_worlds(cfg, np.random.default_rng(0), batch)
     actions = np.random.default_rng(1).uniform(-0.2, 0.2, (batch, world.n_agents, 2))
 
     def run():
@@ -52,7 +52,7 @@ def _full_step(cfg: ScenarioConfig, batch: int):
 
 
 def _kinematics(cfg: ScenarioConfig, batch: int):
-    world = sample_worlds(cfg, np.random.default_rng(0), batch, n_pursuers=cfg.n_pursuers_max)
+    world = sample_worlds(cfg, np.random.default_rng(0), batch)
     v_min, v_max = speed_limits(cfg, world.n_agents)
     accel = np.zeros(world.speed_m_s.shape)
 
@@ -64,7 +64,7 @@ def _kinematics(cfg: ScenarioConfig, batch: int):
 def _pettingzoo(cfg: ScenarioConfig):
     from sim.pettingzoo_env import PursuitParallelEnv
 
-    env = PursuitParallelEnv(cfg, n_pursuers=cfg.n_pursuers_max)
+    env = PursuitParallelEnv(cfg)
     env.reset(seed=0)
     action = np.zeros(2, np.float32)
 

@@ -57,9 +57,9 @@ def run(args: argparse.Namespace) -> int:
     pursuers, evader = load(spec, cfg, "pursuers"), load(args.evader, cfg, "evader")
     log, folder = open_run_log(args, "demo", cfg, args.seed, f"pursuers={spec} evader={args.evader}",
                                checkpoint=checkpoint_of(spec), default_rrd=True)
-    world_factory = lambda k: episode_worlds(cfg, args.seed, k, 1, args.n_pursuers)  # noqa: E731
+    world_factory = lambda k: episode_worlds(cfg, args.seed, k, 1)  # noqa: E731
     wall0 = time.time()
-    sitl = start_sitl(cfg, None, args.seed, evader, lockstep=True, world_factory=world_factory,
+    sitl = start_sitl(cfg, args.seed, evader, lockstep=True, world_factory=world_factory,
                       per_vehicle_origin=args.per_vehicle_origin)
     urls = [e["tcp"] for e in sitl.sitl.endpoints]
     corner = sitl.sitl.options.origin

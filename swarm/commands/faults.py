@@ -31,7 +31,8 @@ def register(subparsers) -> None:
     loss.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
     loss.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
     loss.add_argument("--n-pursuers", type=options.positive_int, default=None, metavar="N",
-                      help="pursuers, at most the scenario's n_pursuers_max (default: drawn from 3..6 per episode)")
+                      help="a fixed team of N pursuers (the scenario's n_pursuers_min = n_pursuers_max = N), at "
+                           "most its n_pursuers_max (default: drawn from 3..6 per episode)")
     loss.add_argument("--lockstep", action="store_true",
                       help="a lockstep SITL (step timeout --step-timeout) and the bridge ticking on telemetry "
                            "instants instead of real time; under loss the bridge then rarely sees a complete instant")
@@ -67,7 +68,8 @@ def register(subparsers) -> None:
     sensors.add_argument("--pursuers", default=None, metavar="SPEC", help="pursuer policy (default: shipped, else scripted)")
     sensors.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy")
     sensors.add_argument("--n-pursuers", type=options.positive_int, default=None, metavar="N",
-                         help="pursuers, at most the scenario's n_pursuers_max (default: drawn from 3..6 per episode)")
+                         help="a fixed team of N pursuers (the scenario's n_pursuers_min = n_pursuers_max = N), at "
+                           "most its n_pursuers_max (default: drawn from 3..6 per episode)")
     sensors.add_argument("--json", metavar="FILE", type=options.output_file,
                          help="also write every episode and the table as JSON")
     sensors.set_defaults(func=run_sensors)
@@ -124,12 +126,12 @@ def run_sensors(args: argparse.Namespace) -> int:
     cfg, spec, pursuers, evader = _policies(args)
     print(f"swarm faults sensors: pursuers={spec} evader={args.evader}, {args.episodes} episodes per condition, "
           f"seed {args.seed}, lockstep SITL, conditions {', '.join(args.conditions)}", flush=True)
-    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
+    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes)
     print(f"  in-process (no MAVLink): captured {ref.captured}/{ref.episodes}", flush=True)
     results = []
     for condition in args.conditions:
         for k in range(args.episodes):
-            r = fly_episode(cfg, pursuers, evader, args.seed, k, condition, args.n_pursuers)
+            r = fly_episode(cfg, pursuers, evader, args.seed, k, condition)
             results.append(r)
             extra = ", ".join(f"{v} {name.replace('_', ' ')}" for name, v in r.air.items() if v)
             print(f"  {condition:9s} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
@@ -150,15 +152,14 @@ def run_sensors(args: argparse.Namespace) -> int:
 
 
 def _policies(args: argparse.Namespace):
-    """(scenario, pursuer spec, pursuer policy, enemy policy) of a fault run: the default scenario, --n-pursuers
-    checked against it, --pursuers (default: the shipped policy) and --evader loaded, torch on one thread."""
+    """(scenario, pursuer spec, pursuer policy, enemy policy) of a fault run: the default scenario with --n-pursuers
+    as its fixed team, --pursuers (default: the shipped policy) and --evader loaded, torch on one thread."""
     from policies.loader import default_spec
     from sim.config import ScenarioConfig
-    from swarm.common import load_policy_arg, one_torch_thread
+    from swarm.common import load_policy_arg, one_torch_thread, with_team_size_arg
 
     one_torch_thread()          # these runs fly a policy tick by tick
-    cfg = ScenarioConfig()
-    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
+    cfg = with_team_size_arg(ScenarioConfig(), "--n-pursuers", args.n_pursuers)
     spec = args.pursuers or default_spec("pursuers")
     return cfg, spec, load_policy_arg(spec, cfg, "pursuers"), load_policy_arg(args.evader, cfg, "evader")
 
@@ -182,13 +183,13 @@ def run_loss(args: argparse.Namespace) -> int:
              else f"real time x{args.speedup:g}")
     print(f"swarm faults loss: pursuers={spec} evader={args.evader}, {args.episodes} episodes per rate, seed "
           f"{args.seed}, {args.mode} setpoints, SITL {clock}, delay {args.delay:g} s + jitter {args.jitter:g} s in flight")
-    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes, args.n_pursuers)
+    ref = in_process_reference(cfg, pursuers, evader, args.seed, args.episodes)
     print(f"  in-process (no MAVLink): captured {ref.captured}/{ref.episodes}")
     results = []
     for rate in rates:
         for k in range(args.episodes):
             r = fly_episode(cfg, pursuers, evader, args.seed, k, rate, args.speedup, args.delay, args.jitter,
-                            args.n_pursuers, realtime=not args.lockstep, step_timeout_s=args.step_timeout,
+                            realtime=not args.lockstep, step_timeout_s=args.step_timeout,
                             mode=args.mode)
             results.append(r)
             print(f"  loss {rate:4.0%} episode {k:3d}: {r.outcome:11s} after {r.steps:4d} steps, {r.pursuers} "
@@ -223,7 +224,7 @@ def run_parity(args: argparse.Namespace) -> int:
           f"{args.seed}, in-process vs through MAVLink (lockstep)", flush=True)
     rows = []
     for k in range(args.episodes):
-        r = compare(cfg, pursuers, evader, args.seed, k, args.n_pursuers)
+        r = compare(cfg, pursuers, evader, args.seed, k)
         rows.append(r)
         print(f"  episode {k:3d}: in-process {r.outcome_in_process} @ {r.steps_in_process}, MAVLink "
               f"{r.outcome_mavlink} @ {r.steps_mavlink}, first tick {r.first_tick_error_m:.1e} m, largest "

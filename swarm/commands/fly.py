@@ -9,7 +9,7 @@ import threading
 from dataclasses import dataclass
 
 from swarm import options
-from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario_from_args
+from swarm.common import add_log_args, add_scenario_args, open_run_log, scenario_from_args, with_team_size_arg
 
 
 ALT_MAX_M = 10_000.0     # project choice: a takeoff altitude no multicopter reaches is a typo
@@ -29,7 +29,8 @@ def register(subparsers) -> None:
     where.add_argument("--connect", action="append", metavar="URL", type=options.mavlink_url,
                        help="one vehicle's connection string")
     where.add_argument("--sitl", type=options.positive_int, metavar="N",
-                       help="start a SITL with N pursuers (at most the scenario's n_pursuers_max) and fly it")
+                       help="start a SITL with a fixed team of N pursuers (the scenario's n_pursuers_min = "
+                            "n_pursuers_max = N, at most its n_pursuers_max) and fly it")
     p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity",
                    help="setpoints: velocity + yaw (LOCAL_NED) or acceleration + yaw rate (BODY_NED)")
     p.add_argument("--arm", action="store_true", help="arm the named vehicles (never without this flag)")
@@ -73,14 +74,20 @@ class SitlRun:
         self.thread.join(5)
 
 
-def start_sitl(cfg, n_pursuers: int | None, seed: int, evader, lockstep: bool, px4: bool = False,
-               world_factory=None, signing_key: bytes | None = None, per_vehicle_origin: bool = False) -> SitlRun:
+def start_sitl(cfg, seed: int, evader, lockstep: bool, px4: bool = False, world_factory=None,
+               signing_key: bytes | None = None, per_vehicle_origin: bool = False) -> SitlRun:
+    """One episode on a SITL of its own (free ports) in a thread. It serves the fixed team of `cfg`
+    (`ScenarioConfig.with_team_size`), or with `world_factory` the pursuers present in episode 0's world."""
     from sim.sitl.modes import Flavor
     from sim.sitl.server import Sitl, SitlError, SitlOptions
     from swarm.common import sitl_origin
     from swarm.errors import UserError
 
-    options = SitlOptions(n_pursuers=n_pursuers or 3, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
+    if world_factory is None and cfg.fixed_team_size is None:
+        raise ValueError(f"start_sitl: a scenario with a fixed team size (n_pursuers_min = n_pursuers_max, "
+                         f"cfg.with_team_size) or a world_factory; got {cfg.n_pursuers_min}..{cfg.n_pursuers_max}")
+    team = {} if cfg.fixed_team_size is None else {"n_pursuers": cfg.fixed_team_size}
+    options = SitlOptions(**team, seed=seed, tcp_base_port=0, lockstep=lockstep, speedup=50.0
                           if lockstep else 1.0, episodes=1, flavor=Flavor.PX4 if px4 else Flavor.ARDUPILOT,
                           signing_key=signing_key, origin=sitl_origin(cfg), per_vehicle_origin=per_vehicle_origin)
     run = SitlRun(None, None)
@@ -141,9 +148,15 @@ def run(args: argparse.Namespace) -> int:
     from policies.loader import default_spec
 
     from swarm.common import one_torch_thread
+    from swarm.errors import UserError
 
     one_torch_thread()
     cfg = scenario_from_args(args)
+    if args.sitl is not None:        # the SITL's team is the scenario's: a fixed team of --sitl N
+        if args.n_pursuers is not None and args.n_pursuers != args.sitl:
+            raise UserError(f"--n-pursuers {args.n_pursuers} and --sitl {args.sitl}: two team sizes (--sitl N "
+                            f"serves a team of N; leave --n-pursuers out)")
+        cfg = with_team_size_arg(cfg, "--sitl", args.sitl)
     spec = args.policy or default_spec("pursuers")
     from swarm.signing import key_from_args
     key = key_from_args(args)
@@ -153,8 +166,7 @@ def run(args: argparse.Namespace) -> int:
     policy = load(spec, cfg, "pursuers")
     sitl = None
     if args.sitl is not None:
-        options.check_range("--sitl", args.sitl, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
-        sitl = start_sitl(cfg, args.sitl, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4,
+        sitl = start_sitl(cfg, args.seed, load(args.evader, cfg, "evader"), args.lockstep, args.px4,
                           signing_key=key)
         urls = [e["tcp"] for e in sitl.sitl.endpoints]
         print(f"swarm fly: SITL with {args.sitl} vehicle(s) ({'PX4' if args.px4 else 'ArduPilot'}, "

@@ -51,7 +51,7 @@ class LossRow:
 
 
 def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: float, speedup: float,
-                delay_s: float, jitter_s: float, n_pursuers: int | None, say=lambda s: None,
+                delay_s: float, jitter_s: float, say=lambda s: None,
                 realtime: bool = False, step_timeout_s: float = 0.05, mode: str = "acceleration") -> EpisodeResult:
     """Episode k of seed `seed` flown through a FaultProxy that turns lossy once the bridge flies."""
     from bridge.errors import BridgeError
@@ -61,7 +61,7 @@ def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, loss: 
     from swarm.faults.proxy import FaultProxy, LinkFaults
     from sim.sitl.server import Sitl, SitlOptions
 
-    world = episode_worlds(cfg, seed, k, 1, n_pursuers)
+    world = episode_worlds(cfg, seed, k, 1)
     n = int(world.present[0, :-1].sum())
     sitl = Sitl(cfg, SitlOptions(n_pursuers=n, tcp_base_port=0, speedup=speedup, episodes=1,
                                  lockstep=not realtime, lockstep_timeout_s=step_timeout_s), evader,
@@ -117,12 +117,11 @@ def summarise(results: list[EpisodeResult]) -> list[LossRow]:
     return rows
 
 
-def in_process_reference(cfg: ScenarioConfig, pursuers, evader, seed: int, episodes: int,
-                         n_pursuers: int | None) -> LossRow:
+def in_process_reference(cfg: ScenarioConfig, pursuers, evader, seed: int, episodes: int) -> LossRow:
     """The same episodes without MAVLink (sim.evaluate)."""
     from sim.evaluate import evaluate
 
-    report = evaluate(cfg, pursuers, evader, episodes, seed, n_pursuers, batch_size=episodes)
+    report = evaluate(cfg, pursuers, evader, episodes, seed, batch_size=episodes)
     d = report.to_dict()
     captured = int(round(d["success"]["rate"] * episodes))
     return LossRow(-1.0, episodes, captured, {"CAPTURED": captured}, tuple(d["success"]["ci95"]))

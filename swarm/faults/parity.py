@@ -72,10 +72,10 @@ def through_mavlink(world, cfg: ScenarioConfig, pursuers, evader):
     return report.records, outcome.name, steps
 
 
-def compare(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, n_pursuers: int | None) -> ParityEpisode:
+def compare(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int) -> ParityEpisode:
     from sim.evaluate import episode_worlds
 
-    world = episode_worlds(cfg, seed, k, 1, n_pursuers)
+    world = episode_worlds(cfg, seed, k, 1)
     slots = np.flatnonzero(world.present[0, :-1])
     ref_pos, ref_outcome = in_process(world, cfg, pursuers, evader)
     records, outcome, steps = through_mavlink(world, cfg, pursuers, evader)

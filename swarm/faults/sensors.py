@@ -77,14 +77,14 @@ STEP_TIMEOUT_S = 0.25   # wall s the lockstep SITL waits for a setpoint (it does
 
 
 def fly_episode(cfg: ScenarioConfig, pursuers, evader, seed: int, k: int, condition: str,
-                n_pursuers: int | None, say=lambda s: None) -> SensorEpisode:
+                say=lambda s: None) -> SensorEpisode:
     from bridge.errors import BridgeError
     from bridge.session import Bridge, BridgeOptions
     from bridge.setpoints import SetpointMode
     from sim.evaluate import episode_worlds
     from sim.sitl.server import Sitl, SitlOptions
 
-    world = episode_worlds(cfg, seed, k, 1, n_pursuers)
+    world = episode_worlds(cfg, seed, k, 1)
     n = int(world.present[0, :-1].sum())
     air = air_options(condition, seed, k)
     sitl = Sitl(cfg, SitlOptions(n_pursuers=n, tcp_base_port=0, lockstep=True, speedup=50.0,

@@ -10,7 +10,7 @@ from swarm.faults.parity import THRESHOLDS_M, compare, table
 
 def test_the_first_tick_differs_by_the_wire_only_and_the_table_reports_the_parting():
     cfg = ScenarioConfig()
-    row = compare(cfg, pursuers, evader, seed=2000, k=0, n_pursuers=3)
+    row = compare(cfg.with_team_size(3), pursuers, evader, seed=2000, k=0)
     assert row.pursuers == 3 and row.steps_in_process > 0 and row.steps_mavlink > 0
     assert 0 < row.first_tick_error_m < 1e-4          # float32 and the 0.06 mm wire grid, nothing more
     assert row.max_error_m >= row.first_tick_error_m
