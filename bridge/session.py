@@ -156,6 +156,8 @@ class Bridge:
             + (f"; {fld.skipped_items} other fence item(s) ignored" if fld.skipped_items else ""))
         if not streams["enemy_local"]:
             say("enemy from ADSB_VEHICLE only (1e-7 deg, about 1 cm): no float track offered")
+        if not streams["wind"]:
+            say("no wind estimate offered (WIND / WIND_COV): flying over the ground, a wind will cost speed")
         take_control(link, opt.arm, opt.alt_m, say)
         wait_airborne(link, streams["landed_state"], opt.airborne_timeout_s)
         say(f"flying {len(link.vehicles)} vehicle(s): {opt.mode.value} setpoints at {1 / self.period_s:g} Hz"

@@ -3,7 +3,9 @@
 - `velocity` (mask 0x09C7, LOCAL_NED): integrate the action over the control period from the vehicle's reported
   state (speed, course over the ground) with eq. 2 and its limits, `sim.kinematics.integrate` (v' = clip(v + a T, v_min, v_max), heading' = heading + rate T) and send velocity +
   yaw. The most portable form (MAVSDK's offboard velocity does the same); with T = the world step, a point-mass
-  vehicle that applies it over one step reproduces the action.
+  vehicle that applies it over one step reproduces the action. Where the vehicle reports a wind estimate, the
+  state is its air velocity and the target the integrated air velocity plus the wind (`Sample.flown`), the yaw
+  the nose's (into the wind): the autopilot tracks ground velocity, the policy flies the air mass.
 - `acceleration` (mask 0x043F, BODY_NED): forward acceleration a and yaw rate (NED, clockwise: -rate).
 Actions are clipped to the scenario's limits first with `sim.step.clip_actions`. Targets are small frozen
 dataclasses (`VelocityTarget`, `AccelerationTarget`). Frames through `sim.frames` only.
@@ -20,6 +22,7 @@ from bridge.vehicle import Sample
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M
 from sim import frames
 from sim.config import ScenarioConfig
+from sim.air import ground_velocity
 from sim.kinematics import integrate
 from sim.step import clip_actions
 from sim.world import speed_limits
@@ -62,9 +65,14 @@ def velocity_target(action, sample: Sample, cfg: ScenarioConfig, period_s: float
     """The action flown for one control period from the sample, with eq. 2 and its limits (`sim.kinematics`)."""
     accel, rate = clip_action(action, cfg)
     v_min, v_max = speed_limits(cfg, 2)                   # [pursuer, enemy]: a vehicle is a pursuer
-    _, speed, heading = integrate(np.zeros(2), np.float64(sample.speed_m_s), np.float64(sample.heading_enu_rad),
+    speed_now, heading_now = sample.flown()
+    _, speed, heading = integrate(np.zeros(2), np.float64(speed_now), np.float64(heading_now),
                                   accel, rate, period_s, v_min[0], v_max[0])
-    vel_ned = frames.enu_to_ned(frames.velocity_enu(speed, heading))
+    if sample.windy:   # flown in the air mass: the ground velocity is the air velocity plus the wind
+        vel_enu = ground_velocity(speed, heading, np.asarray(sample.wind_enu_m_s, dtype=np.float64))
+    else:
+        vel_enu = frames.velocity_enu(speed, heading)
+    vel_ned = frames.enu_to_ned(vel_enu)
     return VelocityTarget(float(vel_ned[0]), float(vel_ned[1]), float(frames.heading_enu_to_yaw_ned(heading)))
 
 

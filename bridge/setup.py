@@ -55,7 +55,7 @@ def request_streams(link: SwarmLink, period_s: float) -> dict[str, bool]:
     optional streams every vehicle accepted."""
     interval_us = int(round(period_s * 1e6))
     calls = [(v, M.MAV_CMD_SET_MESSAGE_INTERVAL, (msg_id, interval_us)) for v in link.vehicles
-             for msg_id in STREAMS + _position_stream(v)]
+             for msg_id in STREAMS + _position_stream(v) + _wind_stream(v)]
     results = link.command_all(calls)
     ok = {(c[0].slot, c[2][0]): r == M.MAV_RESULT_ACCEPTED for c, r in zip(calls, results)}
     rate_hz = max(1, int(round(1.0 / period_s)))
@@ -67,7 +67,14 @@ def request_streams(link: SwarmLink, period_s: float) -> dict[str, bool]:
         for stream in (M.MAV_DATA_STREAM_POSITION, M.MAV_DATA_STREAM_EXTRA1, M.MAV_DATA_STREAM_EXTENDED_STATUS):
             link.send(v, M.MAVLink_request_data_stream_message(v.sysid, AUTOPILOT_COMPID, stream, rate_hz, 1))
     return {"landed_state": all(ok[(v.slot, M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE)] for v in link.vehicles),
-            "enemy_local": all(ok[(v.slot, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D)] for v in link.vehicles)}
+            "enemy_local": all(ok[(v.slot, M.MAVLINK_MSG_ID_OBSTACLE_DISTANCE_3D)] for v in link.vehicles),
+            "wind": all(ok[(v.slot, _wind_stream(v)[0])] for v in link.vehicles)}
+
+
+def _wind_stream(v) -> tuple[int, ...]:
+    """The wind estimate each autopilot sends: ArduPilot's WIND, PX4's WIND_COV (optional: without it the bridge
+    flies over the ground, `bridge.vehicle.Sample.flown`)."""
+    return (M.MAVLINK_MSG_ID_WIND_COV,) if v.autopilot is Autopilot.PX4 else (M.MAVLINK_MSG_ID_WIND,)
 
 
 def _position_stream(v) -> tuple[int, ...]:

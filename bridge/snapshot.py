@@ -4,7 +4,8 @@ exactly as in training.
 Vehicle k (the k-th link) is pursuer slot k % U of team k // U, U = cfg.n_pursuer_slots: up to U vehicles make one
 world (B = 1); more make B independent teams chasing the same enemy (they do not see each other). Positions come
 from LOCAL_POSITION_NED floats placed by `bridge.placement`, speed from its velocity, heading from the course of
-that velocity (ATTITUDE yaw when the UAV barely moves), all converted with `sim.frames`. Encirclement slots are kept between ticks and
+that velocity (ATTITUDE yaw when the UAV barely moves), all converted with `sim.frames`; in a wind the vehicles
+report, speed and heading are those of the air velocity, the enemy's too (`Sample.flown`, `sim.air.air_frame`). Encirclement slots are kept between ticks and
 reassigned (`sim.encircle.assign_slots`, through `build_world`) only when a team's alive count changes, as
 `sim.step` does.
 """
@@ -17,6 +18,7 @@ from bridge.enemy import EnemyEstimate
 from bridge.mission import Field
 from bridge.vehicle import Sample
 from sim import frames
+from sim.air import air_frame
 from sim.config import ScenarioConfig
 from sim.world import World, build_world
 
@@ -51,11 +53,19 @@ class Snapshot:
         speed = np.zeros(n)
         heading = np.zeros(n)
         ok = np.zeros(n, bool)
+        winds = []
         for j, k in enumerate(team):
             s = samples[k]
-            if s is not None:   # heading: the course over the ground (`Sample.heading_enu_rad`)
-                pos_ned[j], speed[j], heading[j], ok[j] = s.pos_ned_m, s.speed_m_s, s.heading_enu_rad, alive[k]
+            if s is not None:   # over the ground (the course) or in the air mass (`Sample.flown`)
+                (speed[j], heading[j]), ok[j] = s.flown(), alive[k]
+                pos_ned[j] = s.pos_ned_m
+                if s.windy:
+                    winds.append(s.wind_enu_m_s)
+        enemy_speed, enemy_heading = enemy.speed_m_s, enemy.heading_enu_rad
+        if winds:   # the enemy flies in the same air: its track less the team's mean wind estimate
+            enemy_speed, enemy_heading = (float(x) for x in air_frame(
+                np.float64(enemy_speed), np.float64(enemy_heading), np.mean(np.asarray(winds), axis=0)))
         return build_world(
-            self.cfg, frames.ned_to_enu(pos_ned), speed, heading, enemy.pos_enu_m, enemy.speed_m_s,
-            enemy.heading_enu_rad, field.pa_center_enu_m, field.pa_radius_m, field.nfz_center_enu_m, field.nfz_radius_m,
+            self.cfg, frames.ned_to_enu(pos_ned), speed, heading, enemy.pos_enu_m, enemy_speed,
+            enemy_heading, field.pa_center_enu_m, field.pa_radius_m, field.nfz_center_enu_m, field.nfz_radius_m,
             pursuer_alive=ok, step=step)

@@ -1,5 +1,8 @@
 """One vehicle as the bridge sees it: identity, mode, arming, health and the latest telemetry, from its messages.
 
+A vehicle that reports a wind estimate (ArduPilot's WIND, PX4's WIND_COV) is flown in the air mass: a sample's
+`flown` kinematics are its air velocity, and the setpoints add the wind back (`bridge.setpoints`).
+
 Samples keep the vehicle's own time (time_boot_ms) so a lockstep tick can require every vehicle at the same
 instant. EXTENDED_SYS_STATE carries no time: it is stamped with the latest time seen on the link (it follows
 the LOCAL_POSITION_NED and ATTITUDE of the same instant). Replies to requests (COMMAND_ACK, mission, parameter,
@@ -12,10 +15,13 @@ import collections
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from bridge.autopilot import Autopilot
 from bridge.placement import Placement, Source
 from bridge.wire import AUTOPILOT_COMPID, mavlink as M, text_field
 from sim import frames
+from sim.air import air_frame
 
 REPLY_TYPES = frozenset({"COMMAND_ACK", "MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ACK", "PARAM_VALUE",
                          "GPS_GLOBAL_ORIGIN", "HOME_POSITION", "AUTOPILOT_VERSION"})
@@ -30,6 +36,7 @@ class Sample:
     pos_ned_m: tuple[float, float]
     vel_ned_m_s: tuple[float, float]
     yaw_ned_rad: float
+    wind_enu_m_s: tuple[float, float] | None = None   # the vehicle's wind estimate (WIND / WIND_COV), None: none
 
     @property
     def speed_m_s(self) -> float:
@@ -44,9 +51,34 @@ class Sample:
         return float(frames.yaw_ned_to_heading_enu(self.yaw_ned_rad))
 
 
+    @property
+    def windy(self) -> bool:
+        return self.wind_enu_m_s is not None and self.wind_enu_m_s != (0.0, 0.0)
+
+    def flown(self) -> tuple[float, float]:
+        """(speed m/s, heading rad ENU) of eq. 2's point mass: in the air mass where the vehicle reports a wind
+        (`sim.air.air_frame` of the ground velocity), so that the policy flies the still-air game it was trained
+        on; over the ground (speed and `heading_enu_rad`) in still air or without an estimate."""
+        if not self.windy:
+            return self.speed_m_s, self.heading_enu_rad
+        speed, heading = air_frame(np.float64(self.speed_m_s), np.float64(self.heading_enu_rad),
+                                   np.asarray(self.wind_enu_m_s, dtype=np.float64))
+        return float(speed), float(heading)
+
+
 COURSE_MIN_SPEED_M_S = 0.1   # slower than this, a sample's heading is its yaw
 
-_STATE_FIELDS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("yaw",)}
+_STATE_FIELDS = {"LOCAL_POSITION_NED": ("x", "y", "vx", "vy"), "ATTITUDE": ("yaw",), "WIND": ("direction", "speed"),
+                 "WIND_COV": ("wind_x", "wind_y")}
+
+
+def wind_enu(msg) -> tuple[float, float]:
+    """The air mass's velocity (ENU m/s) from ArduPilot's WIND (the direction it comes FROM, deg clockwise from
+    north) or PX4's WIND_COV (its velocity, NED)."""
+    if msg.get_type() == "WIND_COV":
+        return float(msg.wind_y), float(msg.wind_x)
+    to = math.radians(msg.direction) + math.pi
+    return float(msg.speed * math.sin(to)), float(msg.speed * math.cos(to))
 
 
 def _finite(msg, fields: tuple[str, ...]) -> bool:
@@ -72,6 +104,7 @@ class VehicleState:
         self.placement: Placement | None = None   # how its position enters the battlefield frame (set in setup;
                                                   # None: LOCAL_POSITION_NED as it is)
         self.att = None                   # latest ATTITUDE
+        self.wind: tuple[float, float] | None = None   # latest wind estimate, ENU m/s (WIND or WIND_COV)
         self.link_time_ms = -1
         self.replies: collections.deque = collections.deque(maxlen=512)
         self.texts: list[str] = []
@@ -115,11 +148,11 @@ class VehicleState:
             return None
         if self._from_global:
             return Sample(int(pos.time_boot_ms), self.placement.global_to_battlefield_ned(pos.lat, pos.lon),
-                          (pos.vx / 100.0, pos.vy / 100.0), float(att.yaw))
+                          (pos.vx / 100.0, pos.vy / 100.0), float(att.yaw), self.wind)
         north, east = float(pos.x), float(pos.y)
         if self.placement is not None:
             north, east = self.placement.local_to_battlefield_ned(north, east)
-        return Sample(int(pos.time_boot_ms), (north, east), (float(pos.vx), float(pos.vy)), float(att.yaw))
+        return Sample(int(pos.time_boot_ms), (north, east), (float(pos.vx), float(pos.vy)), float(att.yaw), self.wind)
 
     def sample_time_ms(self) -> int | None:
         """The instant of a complete sample (position and attitude of the same time), else None."""
@@ -155,6 +188,8 @@ class VehicleState:
         elif kind == "ATTITUDE":
             self.att = msg
             self.link_time_ms = max(self.link_time_ms, int(msg.time_boot_ms))
+        elif kind in ("WIND", "WIND_COV"):
+            self.wind = wind_enu(msg)
         elif kind == "EXTENDED_SYS_STATE":
             self.landed_state, self.landed_time_ms = int(msg.landed_state), self.link_time_ms
             if self.landed_state == M.MAV_LANDED_STATE_IN_AIR:

@@ -12,6 +12,7 @@ from typing import Callable
 
 import numpy as np
 
+from sim.air import AirRanges, AirState, episode_generators
 from sim.config import ScenarioConfig
 from sim.policy import Policy, combine
 from sim.scenario import sample_worlds
@@ -73,10 +74,16 @@ class EvalReport:
 
 def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
                  batch_size: int = 500,
-                 progress: Callable[[int], None] | None = None, first: int = 0) -> dict[str, np.ndarray]:
+                 progress: Callable[[int], None] | None = None, first: int = 0, *,
+                 air: AirRanges | None = None) -> dict[str, np.ndarray]:
     """Fly episodes first..first+episodes-1 to their end, `batch_size` at a time; returns per-episode outcome,
     steps, team size and losses (so a range split at multiples of `batch_size` and concatenated equals the
-    whole range flown at once)."""
+    whole range flown at once). With `air` the pursuers fly in the imperfect world of `sim.air` (each episode
+    draws its conditions from the ranges, and its noise, from its own generator)."""
+    if air is not None and not air.active:
+        air = None
+    if air is not None:
+        air.check(cfg)
     outcome = np.zeros(episodes, np.int8)
     steps = np.zeros(episodes, np.int64)
     n_start = np.zeros(episodes, np.int64)
@@ -86,9 +93,15 @@ def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes
         world = episode_worlds(cfg, seed, first + start, count)
         rows = np.arange(start, start + count)          # row of each world still flying (episode first + row)
         n_start[rows] = world.alive[:, :-1].sum(axis=1)
+        sky = None if air is None else AirState.draw(air, episode_generators(seed, first + rows), world.n_agents)
         while len(rows):
             view = world.read_only()
-            world, _ = step(world, combine(view, cfg, pursuers, evader), cfg)
+            if sky is None:
+                world, _ = step(world, combine(view, cfg, pursuers, evader), cfg)
+            else:
+                seen = sky.perceive(view, cfg).read_only()
+                actions = sky.command(view, seen, combine(view, cfg, pursuers, evader, seen), cfg)
+                world = sky.drift(view, step(world, actions, cfg)[0], cfg)
             done = world.done
             if done.any():  # record finished episodes and fly on with the rest only
                 ended = rows[done]
@@ -99,6 +112,7 @@ def run_episodes(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes
                 rows = rows[keep]
                 if len(rows):
                     world = world.index(keep)
+                    sky = None if sky is None else sky.index(keep)
                 if progress:
                     progress(len(ended))
     out = {"outcome": outcome, "steps": steps, "n_pursuers": n_start, "lost": lost}
@@ -149,6 +163,6 @@ def paired_capture(captured_a: np.ndarray, captured_b: np.ndarray) -> dict:
 
 def evaluate(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
              batch_size: int = 500,
-             progress: Callable[[int], None] | None = None) -> EvalReport:
-    results = run_episodes(cfg, pursuers, evader, episodes, seed, batch_size, progress)
+             progress: Callable[[int], None] | None = None, *, air: AirRanges | None = None) -> EvalReport:
+    results = run_episodes(cfg, pursuers, evader, episodes, seed, batch_size, progress, air=air)
     return summarise(cfg, results, seed)

@@ -21,9 +21,11 @@ from sim.world import World
 Policy = Callable[[World, ScenarioConfig], np.ndarray]
 
 
-def combine(world: World, cfg: ScenarioConfig, pursuers: Policy, evader: Policy) -> np.ndarray:
-    """[B, A, 2] actions: the pursuer policy's rows for the pursuers, the evader policy's last row."""
-    actions = np.array(pursuers(world, cfg), dtype=np.float64, copy=True)
+def combine(world: World, cfg: ScenarioConfig, pursuers: Policy, evader: Policy,
+            seen: World | None = None) -> np.ndarray:
+    """[B, A, 2] actions: the pursuer policy's rows for the pursuers, the evader policy's last row. With `seen`
+    (the world as the pursuers' sensors show it, `sim.air`) the pursuers decide on it, the enemy on `world`."""
+    actions = np.array(pursuers(world if seen is None else seen, cfg), dtype=np.float64, copy=True)
     actions[:, -1] = np.asarray(evader(world, cfg))[:, -1]
     return actions
 

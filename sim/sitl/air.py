@@ -9,6 +9,8 @@ SITL sends exactly what it sent before; all of it runs on the simulated clock fr
   errors wander rather than jump) and the given standard deviation. Attitude (yaw) stays exact.
 - wind_enu_m_s + gust_m_s: every flying UAV drifts with the wind (a steady ENU vector plus gusts, Gauss-Markov
   with gust_tau_s, the same over the battlefield); the reported (ground) velocity includes it, the heading does not.
+  Each vehicle reports its wind estimate (WIND, WIND_COV): the wind low-passed as `sim.air.estimate_wind` does,
+  settled on the steady wind at the start; (0, 0) in still air.
 - loss / duplicate: each streamed telemetry message, on each link, is dropped with probability `loss`, else sent
   twice with probability `duplicate`; each incoming setpoint is dropped with probability `loss`.
 - telemetry_period_s: no stream is sent more often than this (the control may tick faster).
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sim import frames
+from sim.air import estimate_wind
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,7 @@ class Air:
         seeds = np.random.SeedSequence(options.seed).spawn(3 + len(slots) + 1)
         self.dice = np.random.default_rng(seeds[0])
         self.gust = _GaussMarkov(options.gust_m_s, options.gust_tau_s, np.random.default_rng(seeds[1]))
+        self.wind_estimate = np.asarray(options.wind_enu_m_s, dtype=np.float64)   # [2] ENU m/s, what WIND reports
         keys = list(slots) + [-1]
         self.pos_noise = {k: _GaussMarkov(options.gps_noise_m, options.noise_tau_s, np.random.default_rng(s))
                           for k, s in zip(keys, seeds[2:])}
@@ -125,7 +129,9 @@ class Air:
         return np.asarray(self.options.wind_enu_m_s, dtype=np.float64) + self.gust.value
 
     def advance(self, dt_s: float) -> None:
-        """Move the gusts and the noises on by one world step."""
+        """Move the wind estimate, the gusts and the noises on by one world step."""
+        if self.options.windy:
+            self.wind_estimate = estimate_wind(self.wind_estimate, self.wind_m_s(), dt_s)
         self.gust.advance(dt_s)
         for k in self.pos_noise:
             self.pos_noise[k].advance(dt_s)

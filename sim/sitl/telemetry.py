@@ -111,6 +111,30 @@ def vfr_hud(v, now_us: int):
     return M.MAVLink_vfr_hud_message(speed, speed, _cdeg(yaw) // 100, throttle, altitude_m(v), 0.0)
 
 
+def wind_estimate_ned(v) -> tuple[float, float]:
+    """(north, east) m/s: the velocity of the air mass as the vehicle estimates it (`sim.sitl.air`); zero in still
+    air (no air model)."""
+    if v.air is None:
+        return 0.0, 0.0
+    east, north = (float(w) for w in v.air.wind_estimate)
+    return north, east
+
+
+def wind(v, now_us: int):
+    """ArduPilot's WIND: the direction the wind comes FROM (deg clockwise from north) and its speed."""
+    north, east = wind_estimate_ned(v)
+    speed = math.hypot(north, east)
+    direction = math.degrees(math.atan2(-east, -north)) % 360.0 if speed > 0 else 0.0
+    return M.MAVLink_wind_message(direction, speed, 0.0)
+
+
+def wind_cov(v, now_us: int):
+    """PX4's WIND_COV: the wind's velocity (where the air moves TO), NED m/s; what is not modelled is NaN."""
+    north, east = wind_estimate_ned(v)
+    nan = float("nan")
+    return M.MAVLink_wind_cov_message(now_us, north, east, 0.0, nan, nan, nan, 0.0, 0.0)
+
+
 def sys_status(v, now_us: int):
     return M.MAVLink_sys_status_message(SENSORS, SENSORS, SENSORS, 100, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
 
@@ -193,6 +217,8 @@ BUILDERS = {
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     M.MAVLINK_MSG_ID_ATTITUDE: attitude,
     M.MAVLINK_MSG_ID_VFR_HUD: vfr_hud,
+    M.MAVLINK_MSG_ID_WIND: wind,
+    M.MAVLINK_MSG_ID_WIND_COV: wind_cov,
     M.MAVLINK_MSG_ID_SYS_STATUS: sys_status,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,

@@ -135,3 +135,37 @@ def test_a_telemetry_period_floor_slows_every_stream(serve):
     fast, _ = _fly(serve, AirOptions())
     slow, _ = _fly(serve, AirOptions(telemetry_period_s=1.0))
     assert len(slow) < 0.7 * len(fast)
+
+
+def test_each_vehicle_reports_its_wind_estimate_as_ardupilot_and_px4_do(serve):
+    """WIND (ArduPilot: where it comes FROM, deg) and WIND_COV (PX4: the air's velocity, NED) carry the air model's
+    estimate, which the bridge reads back as the same ENU vector; in still air both say zero."""
+    from bridge.vehicle import wind_enu
+    for options, expect_enu in ((AirOptions(wind_enu_m_s=(1.5, -2.0)), (1.5, -2.0)), (AirOptions(), (0.0, 0.0))):
+        sitl = serve(n_pursuers=1, air=options)
+        c = Client(sitl.endpoints[0]["tcp"])
+        try:
+            c.recv("HEARTBEAT")
+            for msg_id in (M.MAVLINK_MSG_ID_WIND, M.MAVLINK_MSG_ID_WIND_COV):
+                assert c.interval(msg_id, 2.0) == M.MAV_RESULT_ACCEPTED
+            wind, cov = c.recv("WIND"), c.recv("WIND_COV")
+        finally:
+            c.close()
+        assert wind_enu(wind) == pytest.approx(expect_enu, abs=1e-5)
+        assert wind_enu(cov) == pytest.approx(expect_enu, abs=1e-6)
+        if expect_enu != (0.0, 0.0):    # a wind toward the south-east comes from the north-west: 323.1 deg
+            assert wind.direction == pytest.approx(math.degrees(math.atan2(-1.5, 2.0)) % 360, abs=1e-3)
+            assert (cov.wind_x, cov.wind_y) == pytest.approx((-2.0, 1.5))
+
+
+def test_the_wind_estimate_follows_the_wind_with_a_lag():
+    air = Air(AirOptions(wind_enu_m_s=(2.0, 0.0), gust_m_s=1.0, gust_tau_s=5.0, seed=4), [0])
+    estimates, winds = [], []
+    for _ in range(2000):
+        air.advance(0.5)
+        estimates.append(air.wind_estimate.copy())
+        winds.append(air.wind_m_s().copy())
+    estimates, winds = np.array(estimates), np.array(winds)
+    assert np.allclose(estimates.mean(axis=0), (2.0, 0.0), atol=0.3)
+    assert estimates.std(axis=0).max() < winds.std(axis=0).min()     # smoother than the gusts
+    assert np.abs(estimates - winds).max() > 0.1                     # but not the wind itself
