@@ -23,6 +23,7 @@ import torch
 from sim.config import ScenarioConfig
 from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
 from sim.world import World
+from policies.head import action_scale, actor_action
 from policies.networks import Actor, rowwise_actor
 from policies.residual import base_pursuit
 from policies.safety import shield_evader
@@ -105,14 +106,10 @@ def load_actor(path: str | Path, cfg: ScenarioConfig) -> tuple[Actor, dict]:
     return actor, payload
 
 
-def action_scale(cfg: ScenarioConfig) -> np.ndarray:
-    """[2] multipliers from tanh units to (accel m/s^2, heading rate rad/s)."""
-    return np.array([cfg.accel_max_m_s2, cfg.heading_rate_max_rad_s])
-
-
 class ActorPolicy:
     """Deterministic policy `fn(world, cfg) -> [B, A, 2]` from an actor: observe, run the actor on every agent's
-    observation, scale tanh outputs to the action limits. The caller keeps the rows of its side.
+    observation, turn its tanh outputs into actions with `policies.head.actor_action` (the head training flies
+    too). The caller keeps the rows of its side.
 
     With `residual_scale` > 0 (pursuers only; not in the paper) the actor corrects a scripted pursuit, its
     `residual_base` (`policies.residual.BASES`, 'scripted' unless named): action = clip(base / limits +
@@ -135,13 +132,10 @@ class ActorPolicy:
         obs = observe(world, cfg)
         # row by row through fixed-shape products: an agent's action does not depend on the batch around it
         out = rowwise_actor(self.actor, obs.reshape(-1, obs.shape[-1])).reshape(*obs.shape[:-1], -1)
-        out = out.astype(np.float64)
-        scale = action_scale(cfg)
-        if self.residual_scale:
-            out = np.clip(self.base(world, cfg) / scale + self.residual_scale * out, -1.0, 1.0)
-        if self.safety:
-            return shield_evader(world, cfg, out * scale)
-        return out * scale
+        return actor_action(out.astype(np.float64), action_scale(cfg),
+                            base=self.base(world, cfg) if self.residual_scale else None,
+                            residual_scale=self.residual_scale,
+                            shield=(lambda a: shield_evader(world, cfg, a)) if self.safety else None).action
 
 
 def load_actor_policy(path: str | Path, cfg: ScenarioConfig, safety: bool = False) -> ActorPolicy:

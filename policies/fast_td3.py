@@ -55,6 +55,7 @@ from policies import checkpoint as ckpt
 from policies import scripted
 from policies.curriculum import Curriculum, Stage, direct_evader, ratio_ladder
 from policies.distributional import DistributionalTwinCritic, clipped_double_target, cross_entropy
+from policies.head import HeadAction, action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
@@ -281,7 +282,7 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     obs = observe(world, cfg)
     U, T = cfg.n_pursuer_slots, cfg.max_steps
     direct = np.arange(episodes) < round(stage.direct_share * episodes)
-    scale = ckpt.action_scale(cfg)
+    scale = action_scale(cfg)
     r = np.zeros((T, episodes, U))                 # scaled rewards, per step, world, pursuer slot
     e = np.zeros((T, episodes, U), bool)           # the pursuer's episode ended at this step
     v = np.zeros((T, episodes, U), bool)           # the pursuer acted at this step
@@ -295,7 +296,7 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
         crit = critic_rows(own) if learner.cfg.central_critic else own
         qv[t, rows] = learner.q_values(crit.reshape(B * U, -1), act.reshape(-1, ACTION_DIM)).reshape(B, U)
         actions = np.zeros((B, U + 1, ACTION_DIM))
-        actions[:, :U] = act * scale
+        actions[:, :U] = actor_action(act, scale).action
         actions[:, U] = enemy_actions(world, cfg, direct[rows])
         acting = world.alive[:, :U] & (world.outcome == Outcome.RUNNING)[:, None]
         world, result = step(world, actions, cfg)
@@ -360,7 +361,7 @@ class Run:
         self.obs = self.env.reset()
         self.sigma = self._draw_sigma(cfg.n_worlds)
         self.direct = self._draw_direct(cfg.n_worlds)
-        self.scale = ckpt.action_scale(self.scenario)
+        self.scale = action_scale(self.scenario)
         self.env_steps = self.world_steps = self.samples = 0
         self.episodes = self.captures = 0
         # enemy_thread: the enemy's actions of the next step, planned in the background after each collect
@@ -391,19 +392,18 @@ class Run:
         self.learner.norm.update(flown)                      # actions are not stored and move nothing)
         act = np.zeros((B, U, ACTION_DIM), np.float32)
         act[alive] = self.learner.explore_act(flown)
-        act = act + self.rng_noise.standard_normal(act.shape, np.float32) * self.sigma[:, None, None].astype(
-            np.float32)
-        np.clip(act, -1.0, 1.0, out=act)
-        self.step_worlds(own, act, t0, time.perf_counter())
+        noise = self.rng_noise.standard_normal(act.shape, np.float32) * self.sigma[:, None, None].astype(np.float32)
+        self.step_worlds(own, actor_action(act, self.scale, noise=noise), t0, time.perf_counter())
 
-    def step_worlds(self, own: np.ndarray, act: np.ndarray, t0: float, t1: float, cut: bool = False) -> dict:
-        """Step every world with the pursuers' tanh actions `act` [B, U, ACTION_DIM] (flown from `own`, their
-        observations) and the enemy's; store the n-step transitions. `cut`: every episode in flight ends here as a
-        truncation (a generation's end). t0 / t1: when acting began and ended (timers). Returns the env's info,
-        with "rewards"."""
+    def step_worlds(self, own: np.ndarray, head: HeadAction, t0: float, t1: float, cut: bool = False) -> dict:
+        """Step every world with the pursuers' actions `head` (`policies.head.actor_action` of their actors'
+        [B, U, ACTION_DIM] outputs, flown from `own`, their observations) and the enemy's; store the n-step
+        transitions (with the tanh actions). `cut`: every episode in flight ends here as a truncation (a
+        generation's end). t0 / t1: when acting began and ended (timers). Returns the env's info, with "rewards"."""
         cfg, U, B = self.cfg, self.U, self.cfg.n_worlds
+        act = head.tanh
         actions = np.zeros((B, U + 1, ACTION_DIM))
-        actions[:, :U] = act * self.scale
+        actions[:, :U] = head.action
         actions[:, U] = self._enemy_now()
         t_enemy = time.perf_counter()
         nxt, rew, term, trunc, info = self.env.step(actions)

@@ -64,6 +64,7 @@ from policies import checkpoint as ckpt
 from policies.curriculum import Stage
 from policies.evolution import EvoConfig, evolve
 from policies.fast_td3 import FastTD3, FastTD3Config, Run, critic_rows, enemy_actions, evaluate_heldout
+from policies.head import actor_action
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.normalize import fold_into_actor
@@ -247,10 +248,9 @@ class GMTD3(Run):
         self.learner.norm.update(own[alive])
         act = self.member_actions(own)
         sigma = np.where(self.rl_worlds, self.sigma, self.gm.pop_noise_std).astype(np.float32)
-        act = act + self.rng_noise.standard_normal(act.shape, np.float32) * sigma[:, None, None]
-        np.clip(act, -1.0, 1.0, out=act)
+        noise = self.rng_noise.standard_normal(act.shape, np.float32) * sigma[:, None, None]
         self._remember(own, alive)
-        return self.step_worlds(own, act, t0, time.perf_counter(), cut=cut)
+        return self.step_worlds(own, actor_action(act, self.scale, noise=noise), t0, time.perf_counter(), cut=cut)
 
     def _remember(self, own: np.ndarray, alive: np.ndarray) -> None:
         """A few normalised states each population member flew into its genetic memory (for eq. 11)."""

@@ -24,7 +24,7 @@ from sim.env import BatchedPursuitEnv
 from sim.observe import ACTION_DIM, OBS_DIM
 from sim.world import Outcome
 from policies import scripted
-from policies.checkpoint import action_scale
+from policies.head import action_scale, actor_action
 from policies.networks import Actor
 
 
@@ -65,7 +65,7 @@ def _rollout(actor: Actor, cfg: ScenarioConfig, n_worlds: int, learner_share: fl
         if learner.any():
             with torch.no_grad():
                 mine = actor(torch.from_numpy(obs[learner, :U])).numpy().astype(np.float64)
-            act[learner, :U] = mine * scale
+            act[learner, :U] = actor_action(mine, scale).action
         act[:, U] = evader(world, cfg)[:, -1]
         alive = world.alive[:, :U] & ~world.done[:, None]
         xs.append(obs[:, :U][alive])

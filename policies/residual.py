@@ -1,6 +1,6 @@
 """The scripted pursuits a residual pursuer actor can correct (project choice, not in the paper).
 
-A residual actor's action is clip(base / limits + residual_scale x actor, -1, 1) x limits (`ActorPolicy`), so a zero
+A residual actor's action is clip(base / limits + residual_scale x actor, -1, 1) x limits (`policies.head`), so a zero
 actor flies its base exactly. The base is named in the training config (`residual_base`) and in the checkpoint, so
 a checkpoint always flies on the base it was trained on:
 - `scripted`: the guard-and-intercept pursuit of `policies.scripted.pursuers`;

@@ -28,7 +28,7 @@ from sim.observe import ACTION_DIM, OBS_DIM, observe
 from sim.scenario import sample_worlds
 from sim.world import World
 from policies import scripted
-from policies.checkpoint import action_scale
+from policies.head import action_scale, actor_action
 from policies.networks import ActorLayout, RowwiseForward, unflatten
 from policies.residual import base_pursuit
 from policies.safety import safe_evader_action
@@ -55,7 +55,7 @@ class RolloutPlan:
                                           # trainer's `common_worlds` gives the whole population the same worlds
     scripted_evader: np.ndarray | None = None  # [B] worlds flown against the scripted enemy although `evader` is
                                                # set (`scripted_evader_share`); None: none
-    residual_scale: float = 0.0   # > 0: pursuer actors correct `residual_base` (`ActorPolicy`); the
+    residual_scale: float = 0.0   # > 0: pursuer actors correct `residual_base` (`policies.head`); the
                                   # transitions keep the actor's own (noisy, clipped) output as the action
     residual_base: str = "scripted"  # the pursuit the residual actors correct and the demonstrations fly
                                      # (`policies.residual`)
@@ -123,31 +123,35 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     p_parts, e_parts = [], []
     steps = 0
     while B:
-        act = np.zeros((B, U + 1, ACTION_DIM), np.float32)
-        act[:, :U] = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
-        if demo.any():
-            act[demo, :U] = base(env.world.index(demo).read_only(), sc)[:, :U] / scale
+        act = np.zeros((B, U + 1, ACTION_DIM), np.float32)   # tanh units: what the transitions record
+        flown = np.zeros((B, U + 1, ACTION_DIM))              # physical units: what flies
         step_noise = noise[:, min(steps, T)]
-        act[:, :U] += noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U]
-        if enemy is None:
-            act[:, U] = scripted.evader(env.world.read_only(), sc)[:, -1] / scale
-        else:
-            act[:, U] = enemy(obs[:, U]) + plan.evader_noisy * plan.exploration_noise * step_noise[:, U]
-            if scripted_enemy.any():
-                act[scripted_enemy, U] = (scripted.evader(env.world.index(scripted_enemy).read_only(), sc)[:, -1]
-                                          / scale)
-        np.clip(act, -1.0, 1.0, out=act)
-        if enemy is not None and safe_enemy.any():
-            act[safe_enemy, U] = safe_evader_action(env.world.index(safe_enemy).read_only(), sc,
-                                                    act[safe_enemy, U] * scale) / scale
-        flown = act
+        own = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
+        if demo.any():
+            own[demo] = base(env.world.index(demo).read_only(), sc)[:, :U] / scale
+        # one head for every row: with a residual the actors' rows (~demo) correct the base, the demonstrations
+        # fly it; the scripted enemy's rows pass the same clip and scale below
+        residual = plan.residual_scale and (~demo).any()
+        act[:, :U], flown[:, :U] = actor_action(
+            own, scale, noise=noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U],
+            base=base(env.world.index(~demo).read_only(), sc)[:, :U] if residual else None,
+            residual_scale=plan.residual_scale, rows=~demo)
         if plan.residual_scale:
-            flown = act.copy()          # the demonstrations' rows already hold the scripted action
-            if (~demo).any():
-                base_act = base(env.world.index(~demo).read_only(), sc)[:, :U] / scale
-                flown[~demo, :U] = np.clip(base_act + plan.residual_scale * act[~demo, :U], -1.0, 1.0)
             act[demo, :U] = 0.0         # as a correction, a demonstration's action is none
-        nxt, rew, term, _, info = env.step(flown.astype(np.float64) * scale)
+        scripted_rows = np.ones(B, bool) if enemy is None else scripted_enemy
+        if enemy is not None:
+            learned = ~scripted_enemy
+            safe = safe_enemy[learned]
+            shield = ((lambda a: safe_evader_action(env.world.index(safe_enemy).read_only(), sc, a))
+                      if safe.any() else None)
+            act[learned, U], flown[learned, U] = actor_action(
+                enemy(obs[:, U])[learned], scale, noise=plan.evader_noisy * plan.exploration_noise
+                * step_noise[learned, U], shield=shield, record=True, rows=safe)
+        if scripted_rows.any():
+            rows_world = env.world if enemy is None else env.world.index(scripted_rows)
+            act[scripted_rows, U], flown[scripted_rows, U] = actor_action(
+                (scripted.evader(rows_world.read_only(), sc)[:, -1] / scale).astype(np.float32), scale)
+        nxt, rew, term, _, info = env.step(flown)
         acting = info["acting"]
         b, a = np.nonzero(acting[:, :U])
         p_parts.append(_transitions(obs, act, rew, nxt, term, b, a, steps, ids))
