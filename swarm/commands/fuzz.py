@@ -69,9 +69,7 @@ def run(args: argparse.Namespace) -> int:
             last[0] = now
             print(f"  {report.summary()}", file=sys.stderr, flush=True)
 
-    cfg = ScenarioConfig()
-    if args.n_pursuers > cfg.n_pursuers_max:
-        cfg = cfg.replace(n_pursuers_max=args.n_pursuers)
+    cfg = ScenarioConfig().with_team_size(args.n_pursuers)   # the SITL's fixed team (slots raised to N if more)
     try:
         report = run_fuzz(cfg, evader, frames=args.frames, seconds=args.seconds, seed=args.seed,
                           signing_key=os.urandom(32) if args.signed else None, n_pursuers=args.n_pursuers,
@@ -92,11 +90,11 @@ def run(args: argparse.Namespace) -> int:
 def run_bridge(args: argparse.Namespace) -> int:
     from policies.scripted import evader, pursuers
     from sim.config import ScenarioConfig
+    from swarm.common import with_team_size_arg
     from swarm.fuzz.bridge import fuzz_bridge
     from swarm.fuzz.frames import HostileTelemetry
 
-    cfg = ScenarioConfig()
-    options.check_range("--n-pursuers", args.n_pursuers, 1, cfg.n_pursuers_max, "the scenario's n_pursuers_max")
+    cfg = with_team_size_arg(ScenarioConfig(), "--n-pursuers", args.n_pursuers)
     kinds = tuple(k for k in HostileTelemetry.KINDS if not (args.no_nan and k == "nan_telemetry"))
     r = fuzz_bridge(cfg, pursuers, evader, args.steps, args.seed, args.n_pursuers, args.rate, kinds)
     print(f"swarm fuzz bridge (seed {args.seed}): {r.injected} hostile inputs over {r.steps} steps "
