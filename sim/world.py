@@ -1,7 +1,7 @@
 """The world state: a struct of arrays with a leading batch axis.
 
 Frame: ENU. x east in [0, W], y north in [0, H], metres; heading counter-clockwise from +x (east), radians,
-wrapped to [-pi, pi). Agent axis A = n_pursuers_max + 1: slots 0..U-1 are pursuers, slot U (the last) is
+wrapped to [-pi, pi). Agent axis A = cfg.n_pursuer_slots + 1: slots 0..U-1 are pursuers, slot U (the last) is
 the enemy. A pursuer slot not used in this episode has `present = False`; a lost UAV has `alive = False`.
 """
 

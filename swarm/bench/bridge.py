@@ -8,7 +8,7 @@
    missed ticks (target 0), mean tick cost as a fraction of the period.
 The SITL is `python -m swarm.bench.grid_sitl` (a grid of circling pursuers); the policy circles every UAV
 (`swarm.bench.fixtures.circling`: it costs nothing), so the figures measure the bridge. 50 vehicles are more than
-one world's n_pursuers_max, so they fly as teams of n_pursuers_max (B worlds, one policy call).
+one world's pursuer slots (n_pursuers_max), so they fly as teams of that many (B worlds, one policy call).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ def _world(cfg):
     from sim.world import World
 
     rng = np.random.default_rng(0)
-    B, A, K = 1, cfg.n_pursuers_max + 1, cfg.n_nfz
+    B, A, K = 1, cfg.n_pursuer_slots + 1, cfg.n_nfz
     return World(pos_m=rng.uniform(0, 500, (B, A, 2)), speed_m_s=np.full((B, A), 2.0),
                  heading_rad=rng.uniform(-3, 3, (B, A)), alive=np.ones((B, A), bool), present=np.ones((B, A), bool),
                  slot=np.tile(np.arange(A), (B, 1)) - np.eye(A, dtype=int)[-1], n_slots=np.full(B, A - 1),

@@ -87,7 +87,7 @@ def run_bench_rollout(json_out: bool = False) -> dict:
     # the forward alone, on this generation's pursuer rows (one step's observations), alternating likewise
     from policies.networks import ActorLayout, unflatten
     from sim.observe import ACTION_DIM, OBS_DIM
-    U = plan.scenario.n_pursuers_max
+    U = plan.scenario.n_pursuer_slots
     layers = unflatten(plan.actors, ActorLayout(OBS_DIM, ACTION_DIM))
     row_actor = np.repeat(plan.group, U)
     obs = np.random.default_rng(0).standard_normal((len(row_actor), OBS_DIM)).astype(np.float32)
