@@ -285,7 +285,7 @@ class ControlLoop:
             log_setpoint(sysid, "SET_POSITION_TARGET_LOCAL_NED", names,
                          (*astuple(target), float(setpoints.type_mask(target))), time_s)
         self.log.log_world(world, self.cfg, sim_time_s=float(world.step[0]) * self.cfg.dt_s,
-                           obs=self.log.OBSERVE, actions=actions)
+                           actions=actions, observe_in_writer=True)
 
 
 def frames_pos(sample) -> tuple[float, float]:

@@ -80,7 +80,7 @@ class WorldExpander:
         self._pending: list[tuple] = []  # (frame, t_ns, stamp) whose observations are computed here, in a batch
 
     def expand(self, item: tuple) -> list[tuple]:
-        _, frame, t_ns, events, size_m, obs, actions, rewards = item
+        _, frame, t_ns, events, size_m, obs, actions, rewards, observe_here = item
         ch = self._ch
         step = frame.step
         out = [(ch(S.T_WORLD_STATE), t_ns, t_ns, step, encode_json(frame.to_json()))]
@@ -103,7 +103,7 @@ class WorldExpander:
             level = "warning" if ev.kind in ("lost", "breached") else "info"
             out.append((ch(S.T_LOG), t_ns, t_ns, 0, encode_log((text, t_ns, level, "world"))))
         stamp = {"sim_time_s": frame.sim_time_s, "step": step, "world_index": frame.world_index}
-        if isinstance(obs, str):         # logs.runlog.OBSERVE: the observations of this very frame, computed
+        if observe_here:                 # log_world(observe_in_writer=True): this frame's observations, computed here
             if self._pending and self._pending[0][0].pos_m.shape != frame.pos_m.shape or \
                     self._pending and self._pending[0][0].nfz_radius_m.shape != frame.nfz_radius_m.shape:
                 out += self.flush_observations()

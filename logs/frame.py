@@ -218,18 +218,20 @@ def _array_unwire(wire):
 
 
 def pack_step(fields: tuple, t_ns: int, events: list[Event], size_m: tuple[float, float], obs, actions,
-              rewards) -> tuple:
+              rewards, observe_in_writer: bool = False) -> tuple:
     """The `world` item of one step, as plain data: ("world", frame fields (`frame_fields`, `WorldFrame.fields`),
-    t_ns, events, size_m, obs, actions, rewards); obs is an array or `logs.runlog.OBSERVE` (a string).
-    `unpack_step` gives back the objects."""
+    t_ns, events, size_m, obs, actions, rewards, observe_in_writer); obs, actions and rewards are arrays or None;
+    observe_in_writer: the writer computes the step's observations (obs is None then). `unpack_step` gives back
+    the objects."""
     return ("world", fields, t_ns,
             [(ev.kind, ev.agent, ev.where_m, ev.sim_time_s) for ev in events], size_m,
-            obs if isinstance(obs, str) else _array_wire(obs), _array_wire(actions), _array_wire(rewards))
+            _array_wire(obs), _array_wire(actions), _array_wire(rewards), bool(observe_in_writer))
 
 
 def unpack_step(item: tuple) -> tuple:
-    """("world", WorldFrame, t_ns, [Event], size_m, obs, actions, rewards) of a `pack_step` item (arrays read-only)."""
-    _, fields, t_ns, events, size_m, obs, actions, rewards = item
+    """("world", WorldFrame, t_ns, [Event], size_m, obs, actions, rewards, observe_in_writer) of a `pack_step`
+    item (arrays read-only)."""
+    _, fields, t_ns, events, size_m, obs, actions, rewards, observe_in_writer = item
     return ("world", _unpack_frame(*fields), t_ns, [Event(*ev) for ev in events], size_m,
-            obs if isinstance(obs, str) else _array_unwire(obs), _array_unwire(actions), _array_unwire(rewards))
+            _array_unwire(obs), _array_unwire(actions), _array_unwire(rewards), observe_in_writer)
 

@@ -32,11 +32,6 @@ from sim.config import ScenarioConfig
 from sim.world import World
 
 
-OBSERVE = "observe"
-"""Pass as `log_world(obs=OBSERVE)`: the writer process computes `sim.observe.observe` of the logged frame (the
-same float32 values the caller would get from the same world), so the control loop does not pay for it."""
-
-
 def _row(values: np.ndarray | None, index: int, batched_ndim: int) -> np.ndarray | None:
     """Row `index` of a batched array (or the array itself if it is already one world's), copied."""
     if values is None:
@@ -47,8 +42,6 @@ def _row(values: np.ndarray | None, index: int, batched_ndim: int) -> np.ndarray
 
 class RunLog:
     """One run's log. Use `RunLog.open(...)`; close it (or use `with`) to write the summary and footer."""
-
-    OBSERVE = OBSERVE
 
     def __init__(self, writer: McapRunWriter, cfg: ScenarioConfig | None, world_index: int, rerun_sink=None):
         self._w = writer
@@ -130,15 +123,19 @@ class RunLog:
     def log_world(self, world: World, cfg: ScenarioConfig | None = None, sim_time_s: float | None = None,
                   obs: np.ndarray | None = None, actions: np.ndarray | None = None,
                   rewards: np.ndarray | None = None, index: int | None = None,
-                  wall_time_ns: int | None = None) -> list[Event]:
+                  wall_time_ns: int | None = None, *, observe_in_writer: bool = False) -> list[Event]:
         """Log one step of world row `index` (default: the run's world_index); returns the events it saw.
 
         obs [B, A, F] or [A, F]; actions [B, A, 2] or [A, 2] (accel m/s^2, heading rate rad/s); rewards [B, A] or [A].
         sim_time_s is the run's sim clock (monotonic across episodes); it defaults to (calls so far) * cfg.dt_s.
-        obs=OBSERVE: the observations of this frame, computed by the writer (see `OBSERVE`)."""
+        observe_in_writer=True (in place of obs): the writer process computes `sim.observe.observe` of the logged
+        frame (the same float32 values the caller would get from the same world), in batches of frames, so the
+        control loop (the bridge's) does not pay for it."""
         cfg = cfg or self._cfg
         if cfg is None:
             raise ValueError("log_world needs a ScenarioConfig (pass cfg here or to RunLog.open)")
+        if observe_in_writer and obs is not None:
+            raise ValueError("log_world: pass obs or observe_in_writer=True, not both")
         self._cfg = cfg
         i = self.world_index if index is None else int(index)
         t_ns = time.time_ns() if wall_time_ns is None else int(wall_time_ns)
@@ -156,10 +153,9 @@ class RunLog:
         if cfg is not self._sent_cfg:
             self._w.add_config(cfg)
             self._sent_cfg = cfg
-        o = OBSERVE if isinstance(obs, str) and obs == OBSERVE else _row(obs, i, 3)
-        a, r = _row(actions, i, 3), _row(rewards, i, 2)
+        o, a, r = _row(obs, i, 3), _row(actions, i, 3), _row(rewards, i, 2)
         self._w.write_world(self._channels[S.T_WORLD_STATE],
-                            pack_step(fields, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r))
+                            pack_step(fields, t_ns, events, (cfg.width_m, cfg.height_m), o, a, r, observe_in_writer))
         if self._rerun is not None:
             self._rerun.log_frame(frame or WorldFrame.from_fields(fields), cfg, wall_time_s=t_ns * 1e-9,
                                   events=events, rewards=None if r is None else r.tolist())

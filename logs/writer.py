@@ -243,8 +243,8 @@ class McapRunWriter:
 
     def write_world(self, channel_id: int, item: tuple) -> bool:
         """Enqueue one world step (`logs.frame.pack_step`: `("world", frame, t_ns, events, (width_m, height_m), obs,
-        actions, rewards)` as plain data), expanded into its messages in the writer (counted as one message
-        against channel_id)."""
+        actions, rewards, observe_in_writer)` as plain data), expanded into its messages in the writer (counted as
+        one message against channel_id)."""
         if not self._admit(channel_id):
             return False
         self._queue.append(item)

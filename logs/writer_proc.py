@@ -175,7 +175,7 @@ class McapSink:
         self.rerun = RerunSink.from_spec(spec)
 
     def _rerun_frame(self, item: tuple) -> None:
-        _, frame, t_ns, events, _, _, _, rewards = item
+        _, frame, t_ns, events, _, _, _, rewards, _ = item
         self.rerun.log_frame(frame, self._world.cfg, wall_time_s=t_ns * 1e-9, events=events,
                              rewards=None if rewards is None else rewards.tolist())
 

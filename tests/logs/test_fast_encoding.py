@@ -146,11 +146,11 @@ def test_a_packed_world_step_unpacks_to_the_same_step():
     frame = _frame(rng)
     events = [Event("lost", 2, (1.5, -2.0), 3.25), Event("episode_start", -1, (250.0, 250.0), 0.0)]
     actions, rewards = rng.normal(size=(7, 2)), rng.normal(size=7).astype(np.float32)
-    for obs in ("observe", rng.normal(size=(7, 16)).astype(np.float32), None):
-        item = pack_step(frame.fields(), 12345, events, (500.0, 400.0), obs, actions, rewards)
+    for obs, here in ((None, True), (rng.normal(size=(7, 16)).astype(np.float32), False), (None, False)):
+        item = pack_step(frame.fields(), 12345, events, (500.0, 400.0), obs, actions, rewards, here)
         item = pickle.loads(pickle.dumps(item))
-        kind, f, t_ns, evs, size_m, o, a, r = unpack_step(item)
-        assert (kind, t_ns, evs, size_m) == ("world", 12345, events, (500.0, 400.0))
+        kind, f, t_ns, evs, size_m, o, a, r, observe_in_writer = unpack_step(item)
+        assert (kind, t_ns, evs, size_m, observe_in_writer) == ("world", 12345, events, (500.0, 400.0), here)
         assert f.to_json() == frame.to_json() and f.outcome == frame.outcome
         assert a.dtype == actions.dtype and np.array_equal(a, actions) and np.array_equal(r, rewards)
         assert r.dtype == np.float32

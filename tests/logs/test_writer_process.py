@@ -39,7 +39,7 @@ def test_observations_computed_by_the_writer_equal_the_callers(tmp_path):
     path = tmp_path / "obs.mcap"
     log = RunLog.open(path, {"command": "test"}, cfg=cfg, world_index=1)
     for k, w in enumerate(worlds):
-        log.log_world(w, cfg, sim_time_s=k * cfg.dt_s, obs=RunLog.OBSERVE, wall_time_ns=1_000 + k)
+        log.log_world(w, cfg, sim_time_s=k * cfg.dt_s, wall_time_ns=1_000 + k, observe_in_writer=True)
     log.close()
     got = [m.decoded for m in open_run(path).messages({S.T_OBSERVATIONS})]
     assert [b["step"] for b in got] == [int(w.step[1]) for w in worlds]
@@ -101,12 +101,22 @@ def test_scene_carries_the_static_entity_only_when_it_changes_and_adds_up_to_the
         assert shown == full, f"step {k}"
 
 
+def test_observations_are_given_or_computed_by_the_writer_not_both(tmp_path):
+    cfg = ScenarioConfig()
+    w = _episode(cfg, steps=1)[0]
+    log = RunLog.open(tmp_path / "both.mcap", {"command": "test"}, cfg=cfg)
+    with pytest.raises(ValueError, match="not both"):
+        log.log_world(w, cfg, obs=observe(w, cfg), observe_in_writer=True)
+    log.close()
+
+
 def _deterministic_run(path, process=True):
     cfg = ScenarioConfig()
     log = RunLog.open(path, {"command": "test"}, cfg=cfg, process=process)
     for k, w in enumerate(_episode(cfg, steps=40)):
         t = 1_000_000 + 1000 * k
-        log.log_world(w, cfg, sim_time_s=k * cfg.dt_s, obs=RunLog.OBSERVE if k % 2 else observe(w, cfg),
+        log.log_world(w, cfg, sim_time_s=k * cfg.dt_s, obs=None if k % 2 else observe(w, cfg),
+                      observe_in_writer=bool(k % 2),
                       actions=chase(w, cfg), rewards=np.full(w.pos_m.shape[:2], 0.5), wall_time_ns=t)
         up, down = mavlink_frames(2, k)
         log.log_mavlink(up, "from_vehicle", 2, t_ns=t + 1)
