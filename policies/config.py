@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from sim.air import AirRanges
 from sim.config import ConfigError, ScenarioConfig
 from policies.evolution import EvoConfig
 from policies.imitation import ImitationConfig
@@ -93,6 +94,9 @@ class TrainConfig:
     evo: EvoConfig = field(default_factory=EvoConfig)
     imitation: ImitationConfig = field(default_factory=ImitationConfig)
     scenario: dict = field(default_factory=dict)
+    air: dict = field(default_factory=dict)   # not in the paper: the imperfect world trained in (`sim.air.AirRanges`
+                                              # keys, each a number or [low, high] drawn per episode; the rollouts and
+                                              # the validation fly in it); empty: still air, perfect sensors
 
     def __post_init__(self) -> None:
         if self.algo not in ALGOS:
@@ -142,6 +146,13 @@ class TrainConfig:
     def scenario_config(self) -> ScenarioConfig:
         return ScenarioConfig.from_dict({**ScenarioConfig().to_dict(), **self.scenario}, where="scenario overrides")
 
+    def air_ranges(self) -> AirRanges | None:
+        """The `[air]` table as `sim.air.AirRanges` (domain randomisation), None when it is empty or all off."""
+        if not self.air:
+            return None
+        ranges = AirRanges.from_dict(self.air, where="[air]")
+        return ranges if ranges.active else None
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
 
@@ -154,8 +165,15 @@ class TrainConfig:
         scenario = data.pop("scenario", {})
         if not isinstance(scenario, dict):
             raise ConfigError(f"{where} [scenario]: expected a table")
-        base = _typed(cls, data, where, skip=("td3", "evo", "scenario", "imitation"))
-        return dataclasses.replace(base, td3=td3, evo=evo, imitation=imitation, scenario=dict(scenario))
+        air = data.pop("air", {})
+        if not isinstance(air, dict):
+            raise ConfigError(f"{where} [air]: expected a table")
+        try:
+            AirRanges.from_dict(air, where=f"{where} [air]")
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+        base = _typed(cls, data, where, skip=("td3", "evo", "scenario", "imitation", "air"))
+        return dataclasses.replace(base, td3=td3, evo=evo, imitation=imitation, scenario=dict(scenario), air=dict(air))
 
     @classmethod
     def load(cls, path: str | Path) -> "TrainConfig":
@@ -166,12 +184,13 @@ class TrainConfig:
             raise ConfigError(f"{path}: cannot read ({err.strerror})") from None
         except tomllib.TOMLDecodeError as err:
             raise ConfigError(f"{path}: not valid TOML ({err})") from None
-        unknown = set(data) - {"train", "td3", "evo", "imitation", "scenario"}
+        unknown = set(data) - {"train", "td3", "evo", "imitation", "scenario", "air"}
         if unknown:
             raise ConfigError(f"{path}: unknown table(s) {', '.join(sorted(unknown))}; "
-                              f"known: train, td3, evo, imitation, scenario")
+                              f"known: train, td3, evo, imitation, scenario, air")
         merged = {**data.get("train", {}), "td3": data.get("td3", {}), "evo": data.get("evo", {}),
-                  "imitation": data.get("imitation", {}), "scenario": data.get("scenario", {})}
+                  "imitation": data.get("imitation", {}), "scenario": data.get("scenario", {}),
+                  "air": data.get("air", {})}
         return cls.from_dict(merged, where=str(path))
 
 

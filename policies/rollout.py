@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from sim.air import AIR_STREAM, AirRanges, AirState
 from sim.config import ScenarioConfig
 from sim.env import BatchedPursuitEnv
 from sim.observe import ACTION_DIM, OBS_DIM, observe
@@ -63,6 +64,8 @@ class RolloutPlan:
                                          # one per enemy of an [E, P] `evader`); its transitions keep the action
                                          # it flew
     evader_index: np.ndarray | None = None  # [B] which of an [E, P] `evader` each world flies against; None: 0
+    air: AirRanges | None = None  # the imperfect world the pursuers fly in (`sim.air`: wind, GPS noise, latency,
+                                  # loss, drawn per world from its own seed); None: still air, perfect sensors
 
     @property
     def n_worlds(self) -> int:
@@ -106,7 +109,10 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         noise[b] = rngs[b][1].standard_normal((T + 1, U + 1, ACTION_DIM), dtype=np.float32)
     env = BatchedPursuitEnv(sc, B, auto_reset=False)
     env.world = world
-    obs = observe(world, sc)
+    sky = None if plan.air is None else AirState.draw(plan.air, [air_seed(plan, int(seed_group[i]), int(plan.episode[i]))
+                                                                 for i in ids], world.n_agents)
+    seen = world if sky is None else sky.perceive(world, sc)     # the pursuers' view (`sim.air`)
+    obs = observe(world, sc) if sky is None else _pursuers_view(observe(world, sc), observe(seen, sc), U)
     layout = ActorLayout(OBS_DIM, ACTION_DIM)
     pursuers = RowwiseForward(unflatten(plan.actors, layout), np.repeat(group, U))   # demonstrations: zeros
     enemy = safe_enemy = None
@@ -128,13 +134,13 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         step_noise = noise[:, min(steps, T)]
         own = pursuers(obs[:, :U].reshape(B * U, OBS_DIM)).reshape(B, U, ACTION_DIM)
         if demo.any():
-            own[demo] = base(env.world.index(demo).read_only(), sc)[:, :U] / scale
+            own[demo] = base(seen.index(demo).read_only(), sc)[:, :U] / scale
         # one head for every row: with a residual the actors' rows (~demo) correct the base, the demonstrations
         # fly it; the scripted enemy's rows pass the same clip and scale below
         residual = plan.residual_scale and (~demo).any()
         act[:, :U], flown[:, :U] = actor_action(
             own, scale, noise=noisy[:, None, None] * plan.exploration_noise * step_noise[:, :U],
-            base=base(env.world.index(~demo).read_only(), sc)[:, :U] if residual else None,
+            base=base(seen.index(~demo).read_only(), sc)[:, :U] if residual else None,
             residual_scale=plan.residual_scale, rows=~demo)
         if plan.residual_scale:
             act[demo, :U] = 0.0         # as a correction, a demonstration's action is none
@@ -151,7 +157,16 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
             rows_world = env.world if enemy is None else env.world.index(scripted_rows)
             act[scripted_rows, U], flown[scripted_rows, U] = actor_action(
                 (scripted.evader(rows_world.read_only(), sc)[:, -1] / scale).astype(np.float32), scale)
+        before = env.world
+        if sky is not None:     # the autopilots fly the pursuers' setpoints in the wind
+            flown = sky.command(before, seen, flown, sc)
         nxt, rew, term, _, info = env.step(flown)
+        if sky is not None:     # the wind pushes every flying UAV; the pursuers see the next state as sensed
+            env.world = sky.drift(before, env.world, sc)
+            seen = sky.perceive(env.world, sc)
+            nxt = _pursuers_view(observe(env.world, sc), observe(seen, sc), U)
+        else:
+            seen = env.world
         acting = info["acting"]
         b, a = np.nonzero(acting[:, :U])
         p_parts.append(_transitions(obs, act, rew, nxt, term, b, a, steps, ids))
@@ -169,6 +184,18 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     out.update(_concat(p_parts, ""))
     if plan.evader_noisy:
         out.update(_concat(e_parts, "enemy_"))
+    return out
+
+
+def air_seed(plan: RolloutPlan, group: int, episode: int) -> np.random.Generator:
+    """The air generator of one world (its conditions and noise), apart from its scenario and exploration ones."""
+    return np.random.default_rng(np.random.SeedSequence([plan.seed, plan.generation, group, episode, AIR_STREAM]))
+
+
+def _pursuers_view(true_obs: np.ndarray, seen_obs: np.ndarray, n_pursuers: int) -> np.ndarray:
+    """Observations with the pursuers' rows as their sensors show the world and the enemy's row as it is."""
+    out = true_obs.copy()
+    out[:, :n_pursuers] = seen_obs[:, :n_pursuers]
     return out
 
 

@@ -205,7 +205,8 @@ class Trainer:
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=evader_flat, evader_noisy=self.enemy is not None, seed_group=seed_group,
                            scripted_evader=scripted_evader, residual_scale=cfg.residual_scale,
-                           residual_base=cfg.residual_base, evader_safety=evader_safety, evader_index=evader_index)
+                           residual_base=cfg.residual_base, evader_safety=evader_safety, evader_index=evader_index,
+                           air=cfg.air_ranges())
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -421,7 +422,7 @@ class Trainer:
             for enemy_name, enemy in enemies.items():
                 for ratio in ratios:
                     rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, enemy,
-                                   cfg.validation_episodes, cfg.validation_seed)
+                                   cfg.validation_episodes, cfg.validation_seed, air=cfg.air_ranges())
                     by_ratio[f"{enemy_name}{ratio:g}"] = {"success": float(rep.success.rate),
                                                           "defended": float(rep.defended.rate)}
             scores[name] = {"success": float(np.mean([v["success"] for v in by_ratio.values()])),

@@ -37,9 +37,31 @@ def register(subparsers) -> None:
     p.add_argument("--out", metavar="DIR", type=options.output_dir,
                    help="run folder for report.json and run.mcap (default runs/eval-<time>)")
     p.add_argument("--no-log", action="store_true", help="write no run folder")
+    p.add_argument("--air", type=air_condition, metavar="CONDITION",
+                   help="fly in the imperfect world, in-process (sim.air): a condition of swarm faults sensors "
+                        "(latency, noise, wind, loss, all, breeze, all-breeze), the wind's direction drawn per "
+                        "episode; the pursuers fly in the air mass, as the bridge flies vehicles that report their "
+                        "wind (default: still air, perfect sensors)")
+    p.add_argument("--no-wind-estimate", action="store_true",
+                   help="with --air: fly over the ground, as the bridge does when no vehicle reports its wind")
     add_scenario_args(p)
     add_ray_args(p, "the episodes, --batch at a time per worker")
     p.set_defaults(func=run)
+
+
+def air_condition(name: str):
+    """A type: a condition of `swarm.faults.sensors.CONDITIONS` that `sim.air` models, as its AirRanges."""
+    from sim.air import AirRanges
+    from swarm.faults.sensors import CONDITIONS
+
+    modelled = {k for k, spec in CONDITIONS.items() if spec.keys() <= {f for f in AirRanges.__dataclass_fields__}}
+    if name not in CONDITIONS:
+        raise argparse.ArgumentTypeError(f"{name!r}: expected one of {', '.join(sorted(CONDITIONS))}")
+    if name not in modelled:
+        raise argparse.ArgumentTypeError(f"{name!r} (duplicated or slow telemetry) is modelled by the SITL only: "
+                                         f"swarm faults sensors --conditions clean,{name}; in-process: "
+                                         f"{', '.join(sorted(modelled))}")
+    return name, AirRanges.from_dict(CONDITIONS[name])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,6 +79,19 @@ def run(args: argparse.Namespace) -> int:
     if args.batch < 1:
         raise UserError(f"--batch {args.batch}: must be at least 1")
     cfg = scenario_from_args(args)
+    air = None
+    if args.air is not None:
+        import dataclasses
+
+        air = args.air[1] if not args.no_wind_estimate else dataclasses.replace(args.air[1], wind_aware=False)
+        if args.evader == "suite" or getattr(args, "ray", None):
+            raise UserError("--air flies one enemy in this process: not with --evader suite or --ray")
+        try:
+            air.check(cfg)
+        except ValueError as err:
+            raise UserError(str(err)) from None
+    elif args.no_wind_estimate:
+        raise UserError("--no-wind-estimate goes with --air CONDITION")
     pursuer_spec = args.pursuers or default_spec("pursuers")
     pursuers = load_policy_arg(pursuer_spec, cfg, "pursuers")
     baseline = load_policy_arg(args.paired_with, cfg, "pursuers") if args.paired_with else None
@@ -73,18 +108,20 @@ def run(args: argparse.Namespace) -> int:
     try:
         with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
             results = episodes(cfg, pursuers, evader, args.episodes, args.seed, batch_size=args.batch,
-                               progress=bar.update)
+                               progress=bar.update, **({"air": air} if air is not None else {}))
         if baseline is not None:
             with tqdm(total=args.episodes, desc=f"episodes ({args.paired_with})", unit="ep", disable=args.json,
                       leave=False) as bar:
                 base = episodes(cfg, baseline, evader, args.episodes, args.seed, batch_size=args.batch,
-                                progress=bar.update)
+                                progress=bar.update, **({"air": air} if air is not None else {}))
     finally:
         if pool is not None:
             pool.close()
     report = summarise(cfg, results, args.seed)
     body = report.to_dict()
     body["pursuers"], body["evader"] = pursuer_spec, args.evader
+    if air is not None:
+        body["air"] = {"condition": args.air[0], **air.to_dict()}
     if baseline is not None:
         paired = paired_capture(results["outcome"] == Outcome.CAPTURED, base["outcome"] == Outcome.CAPTURED)
         body["paired"] = {"baseline": args.paired_with, "both": paired["both"],
@@ -100,6 +137,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"pursuers {pursuer_spec} vs evader {args.evader}: {report.episodes} episodes, seed {args.seed}, "
           f"speed ratio {cfg.speed_ratio:g}, {cfg.n_nfz} NFZs")
+    if air is not None:
+        print(f"  in the air: {args.air[0]} ({air.describe()}), "
+              + ("over the ground (no wind estimate)" if not air.wind_aware else "flown in the air mass"))
     print(f"  success (captured)  {report.success}")
     print(f"  defended (no breach){report.defended}")
     print(f"  breach              {report.breach}")
