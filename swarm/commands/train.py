@@ -15,6 +15,11 @@ documented in policies/config.py; policies/pretrained/gm_td3.toml is the shipped
 
 A config with [gm] / [fast] tables trains GM-TD3 on the FastTD3 core from a random start instead
 (`policies.gm_td3`; the budget is env steps, so the same config, seed and CPU kind give the same actor).
+
+    swarm train --config policies/pretrained/ippo.toml --out runs/ippo   # the IPPO baseline (policies/ppo.py)
+
+A config with a [ppo] table trains the IPPO baseline (one shared Gaussian actor, scripted enemy, no curriculum;
+`policies.ppo`), also on an env-step budget.
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ THREADS_MAX = 1024          # more torch threads than any machine here has cores
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("train", help="train pursuers with TD3 / GA-TD3 / GM-TD3",
+    p = subparsers.add_parser("train", help="train pursuers with TD3 / GA-TD3 / GM-TD3 (or the IPPO baseline)",
                               description=__doc__, formatter_class=options.RawDescriptionDefaultsOnceFormatter)
     # The defaults named below are TrainConfig's (a --config file's, when given); tests/test_cli_errors.py checks them
     p.add_argument("--algo", choices=ALGOS, help="algorithm (default gm-td3)")
@@ -46,7 +51,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
                    help="TOML training config ([train], [td3], [evo], [scenario] tables; or [gm], [fast], [evo]: "
-                        "GM-TD3 from a random start, policies/gm_td3.py)")
+                        "GM-TD3 from a random start, policies/gm_td3.py; or [ppo]: the IPPO baseline, policies/ppo.py)")
     p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
                    help="scenario TOML (its keys and [layout]); replaces the config's [scenario] table")
     p.add_argument("--evader", metavar="SPEC",
@@ -103,16 +108,61 @@ def check_files(cfg, out: Path | None, resume: bool) -> None:
             raise UserError(f"{key} {spec}: no such checkpoint file {str(path)!r}")
 
 
-def is_scratch_config(path) -> bool:
-    """Whether a --config is a from-scratch GM-TD3 config ([gm] / [fast] tables, `policies.gm_td3`) rather than a
-    `policies.config.TrainConfig` one ([train], [td3], [evo], ...)."""
+def config_tables(path) -> set[str]:
+    """The top-level tables of a --config TOML (empty if it cannot be read: TrainConfig.load reports why)."""
     import tomllib
 
     try:
-        tables = set(tomllib.loads(Path(path).read_text()))
+        return set(tomllib.loads(Path(path).read_text()))
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
-        return False        # TrainConfig.load reports what is wrong with the file
-    return bool(tables & {"gm", "fast"})
+        return set()
+
+
+def is_scratch_config(path) -> bool:
+    """Whether a --config is a from-scratch GM-TD3 config ([gm] / [fast] tables, `policies.gm_td3`) rather than a
+    `policies.config.TrainConfig` one ([train], [td3], [evo], ...)."""
+    return bool(config_tables(path) & {"gm", "fast"})
+
+
+def is_ppo_config(path) -> bool:
+    """Whether a --config is an IPPO baseline config (a [ppo] table, `policies.ppo`)."""
+    return "ppo" in config_tables(path)
+
+
+def run_ppo(args: argparse.Namespace) -> int:
+    """The IPPO baseline (`policies.ppo.train`) from a [ppo] config such as policies/pretrained/ippo.toml: same
+    config, seed and CPU kind, same actor."""
+    from sim.config import ConfigError
+    from swarm.cli import UserError
+
+    given = {"--algo": args.algo, "--episodes": args.episodes, "--evader": args.evader,
+             "--population": args.population, "--grad-steps": args.grad_steps, "--resume": args.resume or None,
+             "--ray": args.ray}
+    refused = [flag for flag, value in given.items() if value is not None]
+    if refused:
+        raise UserError(f"--config {args.config}: an IPPO config ([ppo] table, policies/ppo.py) takes --seed, "
+                        f"--out, --scenario, --threads and --no-progress, not {', '.join(refused)} (its budget "
+                        f"is in the file; the enemy is the scripted one)")
+    import dataclasses as dc
+
+    from policies.ppo import PPOConfig, train
+    from swarm.common import load_scenario
+
+    try:
+        cfg = PPOConfig.load(args.config)
+        cfg = dc.replace(cfg, **{k: v for k, v in {"seed": args.seed, "torch_threads": args.threads}.items()
+                                 if v is not None})
+    except (ValueError, TypeError, ConfigError) as err:
+        raise UserError(f"--config {args.config}: {err}") from None
+    scenario = load_scenario(args.scenario) if args.scenario else None
+    out = args.out or Path("runs") / f"ippo-s{cfg.seed}"
+    print(f"swarm train: IPPO from a random start ({args.config}), seed {cfg.seed}, {cfg.n_worlds} worlds, "
+          f"budget {cfg.env_steps} env steps ({cfg.rollout_steps} per iteration) -> {out}", flush=True)
+    train(cfg, out, log=lambda line: print(f"  {line}", flush=True), scenario=scenario,
+          config_path=str(args.config))
+    print(f"{out}: pursuer policy {out / 'pursuer.pt'} (the Gaussian's mean, normaliser folded in), learner "
+          f"{out / 'learner.pt'}")
+    return 0
 
 
 def run_scratch(args: argparse.Namespace) -> int:
@@ -159,6 +209,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.config import ConfigError
     from swarm.cli import UserError
 
+    if args.config and is_ppo_config(args.config):
+        return run_ppo(args)
     if args.config and is_scratch_config(args.config):
         return run_scratch(args)
 
