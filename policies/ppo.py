@@ -436,8 +436,8 @@ def _record(run: Run, it: int, metrics: dict, wall_s: float) -> dict:
            "samples": run.samples, "updates": run.learner.n_updates,
            "train/episodes": run.episodes, "train/capture_rate": run.captures / max(run.episodes, 1),
            "train/breach_rate": run.breaches / max(run.episodes, 1),
-           "train/return": float(np.mean(run.returns)) if run.returns else float("nan"),
-           "train/pursuers_lost": float(np.mean(run.lost)) if run.lost else float("nan"),
+           "train/return": float(np.mean(run.returns)) if run.returns else None,   # None: no episode ended
+           "train/pursuers_lost": float(np.mean(run.lost)) if run.lost else None,
            "speed/world_steps_per_s": run.world_steps / max(wall_s, 1e-9)}
     rec.update(metrics)
     rec.update({f"time/{k}_s": v for k, v in run.timers.items()})
@@ -446,9 +446,9 @@ def _record(run: Run, it: int, metrics: dict, wall_s: float) -> dict:
 
 
 def _progress_line(r: dict) -> str:
-    return (f"[{r['time/wall_s']:6.0f} s] iter {r['iteration']} ({r['env_steps']} env steps)"
-            f" | return {r['train/return']:+.1f} capture {r['train/capture_rate']:.0%} of {r['train/episodes']}"
-            f" lost {r['train/pursuers_lost']:.2f}/ep"
+    episodes = (f"return {r['train/return']:+.1f} capture {r['train/capture_rate']:.0%} of {r['train/episodes']}"
+                f" lost {r['train/pursuers_lost']:.2f}/ep" if r["train/episodes"] else "no episode ended")
+    return (f"[{r['time/wall_s']:6.0f} s] iter {r['iteration']} ({r['env_steps']} env steps) | {episodes}"
             f" | loss pi {r['losses/policy']:+.4f} v {r['losses/value']:.3f} ent {r['losses/entropy']:.2f}"
             f" kl {r['ppo/approx_kl']:.4f} clip {r['ppo/clip_fraction']:.2f} std {r['ppo/std']:.2f}"
             f" | {r['speed/world_steps_per_s']:.0f} world-steps/s")

@@ -85,6 +85,7 @@ def test_tiny_run_reproduces_and_its_checkpoint_flies(tmp_path):
     assert meta["config"]["n_worlds"] == 4 and meta["stopped_by"] == "env_steps" and meta["wall_s"] > 0
     lines = (tmp_path / "a" / "metrics.jsonl").read_text().splitlines()
     assert len(lines) == 3            # two iterations and the final evaluation
+    assert "NaN" not in "".join(lines)  # strict JSON: an iteration with no finished episode records null
     policy = ckpt.load_actor_policy(tmp_path / "a" / "pursuer.pt", SHORT)
     report = evaluate(SHORT, policy, scripted.evader, episodes=2, seed=1000)
     assert report.episodes == 2
