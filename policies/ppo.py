@@ -27,10 +27,10 @@ reproducible, and its checkpoint says so).
     swarm train --config policies/pretrained/ippo.toml --out runs/ippo
     swarm eval --pursuers runs/ippo/pursuer.pt --evader scripted --speed-ratio 1.4 --episodes 300 --seed 1000
 
-Measured so far (2026-12-20, shared 2-core machine, torch 1 thread): a smoke run of the committed config's settings
-cut to 3,840 env steps (60 iterations, 172 s, about 2,850 world steps/s) captures 25% [16, 37] of its 64 final
-held-out episodes at ratio 1.4 and 30% [19, 44] of the eval above with 50 episodes, losing 3.0-3.2 pursuers per
-episode; the committed budget (24,576 env steps, about 20 min) has not been run yet.
+Measured (2026-12-20, shared 2-core machine, torch 1 thread; docs/RESULTS.md, "Learning from scratch"): the
+committed budget (24,576 env steps, 3.1 M world steps) ran in 16 min at about 3,300 world steps/s; held out
+(`swarm eval ... --episodes 200 --seed 1000`) it captures 43.0% [36.3, 49.9] of the scripted enemy at ratio 1.4
+(losing 2.8 pursuers per episode), 2.5% at ratio 2, and 18.0% of the planning enemy at 1.4.
 """
 
 from __future__ import annotations
