@@ -8,8 +8,9 @@ The run folder gets `config.json`, `metrics.jsonl` (one line per generation), `s
 `checkpoint_every` generations) and actor checkpoints `pursuer.pt` (the champion: of the TD3 actor and the
 population's `validation_candidates` fittest, the one that captures most on validation episodes, at every
 training speed ratio; `validation_rule`), `pursuer_td3.pt`, `pursuer_elite.pt`, `pursuer_rank2.pt`, ...,
-`evader.pt` (co-trained enemy). The config keys (TOML tables [train], [td3], [evo], [imitation], [scenario]) are
-documented in policies/config.py; policies/pretrained/gm_td3.toml is the shipped one.
+`evader.pt` (co-trained enemy). The config keys (TOML tables [train], [td3], [evo], [imitation], [scenario], and
+[air]: the imperfect world every rollout and the validation fly in, drawn per episode, sim/air.py) are documented
+in policies/config.py; policies/pretrained/gm_td3.toml is the shipped one, residual_hunting_air.toml one with [air].
 
     swarm train --config policies/pretrained/gm_td3_scratch.toml   # GM-TD3 from a random start (policies/gm_td3.py)
 
@@ -50,8 +51,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="run folder (default runs/<algo>-s<seed>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
-                   help="TOML training config ([train], [td3], [evo], [scenario] tables; or [gm], [fast], [evo]: "
-                        "GM-TD3 from a random start, policies/gm_td3.py; or [ppo]: the IPPO baseline, policies/ppo.py)")
+                   help="TOML training config ([train], [td3], [evo], [scenario], [air] tables; or [gm], [fast], "
+                        "[evo]: GM-TD3 from a random start, policies/gm_td3.py; or [ppo]: the IPPO baseline, "
+                        "policies/ppo.py)")
     p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
                    help="scenario TOML (its keys and [layout]); replaces the config's [scenario] table")
     p.add_argument("--evader", metavar="SPEC",
