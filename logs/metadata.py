@@ -26,14 +26,15 @@ def package_versions(names: tuple[str, ...] = PACKAGES) -> dict[str, str]:
     return versions
 
 
-def git_commit(repo_dir: Path | None = None) -> str:
-    """HEAD of the source tree (with `-dirty` when it has uncommitted changes), or `unknown`."""
+def git_commit(repo_dir: Path | None = None, paths: tuple[str, ...] = ()) -> str:
+    """HEAD of the source tree (with `-dirty` when it has uncommitted changes, in `paths` only if given: the
+    files a result depends on), or `unknown`."""
     repo_dir = repo_dir or Path(__file__).resolve().parent.parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_dir, capture_output=True, text=True,
                               timeout=5, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=repo_dir,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", *paths],
+                               cwd=repo_dir, capture_output=True, text=True, timeout=5).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
     return f"{head}-dirty" if dirty else head

@@ -46,7 +46,6 @@ import argparse
 import copy
 import dataclasses
 import json
-import subprocess
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -56,6 +55,7 @@ from typing import Callable
 import numpy as np
 import torch
 
+from logs.metadata import git_commit
 from sim.config import ScenarioConfig
 from sim.evaluate import wilson_interval
 from sim.observe import ACTION_DIM, OBS_DIM
@@ -69,6 +69,9 @@ from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.normalize import fold_into_actor
 from policies.replay import GeneticMemory
+
+# the files a checkpoint's git_commit is marked dirty for
+SOURCES = ("policies/gm_td3.py", "policies/fast_td3.py", "policies/evolution.py", "sim")
 
 
 def _h(default, doc: str):
@@ -353,20 +356,6 @@ class GMTD3(Run):
         return held
 
 
-def git_commit() -> str | None:
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10,
-                              cwd=Path(__file__).resolve().parent)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "policies/gm_td3.py", "policies/fast_td3.py",
-                                "policies/evolution.py", "sim"], capture_output=True, text=True, timeout=10,
-                               cwd=Path(__file__).resolve().parent.parent)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if head.returncode:
-        return None
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-
-
 # -- the training run ----------------------------------------------------------------------------------------------
 
 def train(cfg: GMTD3Config, out: Path, log: Callable[[str], None] = print,
@@ -465,7 +454,7 @@ def save(run: GMTD3, out: Path, record: dict, best: dict, stopped_by: str, confi
     meta = {"algo": cfg.algo, "trainer": "policies.gm_td3", "seed": cfg.fast.seed, "config": cfg.to_dict(),
             "config_path": config_path, "budget_env_steps": cfg.env_steps, "env_steps": run.env_steps,
             "world_steps": run.world_steps, "updates": run.learner.n_updates, "generations": run.generations,
-            "stopped_by": stopped_by, "wall_s": wall_s, "git_commit": git_commit(),
+            "stopped_by": stopped_by, "wall_s": wall_s, "git_commit": git_commit(paths=SOURCES),
             "torch": str(torch.__version__), "torch_threads": cfg.fast.torch_threads,
             "selected": {k: v for k, v in best.items() if k != "actor"},
             "selection": f"best validation capture at ratio {cfg.validation_ratio}, {cfg.validation_episodes} "

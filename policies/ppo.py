@@ -38,7 +38,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import subprocess
 import time
 import tomllib
 from dataclasses import dataclass, field
@@ -49,6 +48,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from logs.metadata import git_commit
 from sim.config import ScenarioConfig
 from sim.env import BatchedPursuitEnv
 from sim.evaluate import evaluate
@@ -61,6 +61,7 @@ from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 
 LOG_2PI = math.log(2.0 * math.pi)
+SOURCES = ("policies/ppo.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
 
 
 def _h(default, doc: str):
@@ -363,19 +364,6 @@ class Run:
         return metrics
 
 
-def git_commit() -> str | None:
-    root = Path(__file__).resolve().parent.parent
-    try:
-        head = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10, cwd=root)
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "policies/ppo.py", "sim"],
-                               capture_output=True, text=True, timeout=10, cwd=root)
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if head.returncode:
-        return None
-    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
-
-
 def train(cfg: PPOConfig, out: Path, log: Callable[[str], None] = print, scenario: ScenarioConfig | None = None,
           config_path: str | None = None) -> dict:
     """Iterations until the env-step budget (or `max_minutes`); writes config.json, metrics.jsonl (one line per
@@ -462,7 +450,8 @@ def save(run: Run, out: Path, record: dict, stopped_by: str, config_path: str | 
     meta = {"algo": "ippo", "trainer": "policies.ppo", "seed": cfg.seed, "config": cfg.to_dict(),
             "config_path": config_path, "budget_env_steps": cfg.env_steps, "env_steps": run.env_steps,
             "world_steps": run.world_steps, "samples": run.samples, "updates": run.learner.n_updates,
-            "iterations": iterations, "stopped_by": stopped_by, "wall_s": wall_s, "git_commit": git_commit(),
+            "iterations": iterations, "stopped_by": stopped_by, "wall_s": wall_s,
+            "git_commit": git_commit(paths=SOURCES),
             "torch": str(torch.__version__), "torch_threads": cfg.torch_threads,
             "enemy": "scripted", "curriculum": "none", "flies": "the Gaussian's mean (deterministic)",
             "log_std": run.learner.log_std.detach().tolist(), "last_iteration": record,

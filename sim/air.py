@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, fields, replace
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.frames import wrap_pi
+from sim.frames import velocity_enu, wrap_pi
 from sim.kinematics import integrate
 from sim.step import clip_actions
 from sim.world import World, speed_limits
@@ -101,7 +101,8 @@ class AirRanges:
         names = {f.name for f in fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:
-            raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; expected some of {', '.join(sorted(names))}")
+            raise ValueError(f"{where}: unknown key(s) {', '.join(unknown)}; "
+                             f"expected some of {', '.join(sorted(names))}")
         out = {}
         for k, v in data.items():
             if k.endswith("tau_s"):
@@ -145,14 +146,14 @@ def air_frame(speed_m_s: np.ndarray, heading_rad: np.ndarray, wind_enu_m_s: np.n
                                                                                                  np.ndarray]:
     """(speed, heading) of the air velocity of UAVs whose ground velocity is (speed, heading), ENU, in the wind
     [..., 2] (broadcast); where the air velocity is nil the heading stays."""
-    vel = speed_m_s[..., None] * np.stack([np.cos(heading_rad), np.sin(heading_rad)], -1) - wind_enu_m_s
+    vel = velocity_enu(speed_m_s, heading_rad) - wind_enu_m_s
     speed = np.hypot(vel[..., 0], vel[..., 1])
     return speed, np.where(speed > 1e-9, np.arctan2(vel[..., 1], vel[..., 0]), heading_rad)
 
 
 def ground_velocity(speed_m_s: np.ndarray, heading_rad: np.ndarray, wind_enu_m_s: np.ndarray) -> np.ndarray:
     """[..., 2] ENU ground velocity of UAVs flying (speed, heading) through the air in the wind [..., 2]."""
-    return speed_m_s[..., None] * np.stack([np.cos(heading_rad), np.sin(heading_rad)], -1) + wind_enu_m_s
+    return velocity_enu(speed_m_s, heading_rad) + wind_enu_m_s
 
 
 def _gauss_markov(value: np.ndarray, std: np.ndarray, tau_s: float, dt_s: float, white: np.ndarray) -> np.ndarray:
@@ -221,12 +222,12 @@ class AirState:
 
     # -- what the bridge sees -------------------------------------------------------------------------------------
     def _true(self, world: World) -> tuple[np.ndarray, np.ndarray]:
-        vel = world.speed_m_s[..., None] * np.stack([np.cos(world.heading_rad), np.sin(world.heading_rad)], -1)
-        return world.pos_m, vel + self.wind_now()[:, None, :]
+        return world.pos_m, velocity_enu(world.speed_m_s, world.heading_rad) + self.wind_now()[:, None, :]
 
     def perceive(self, world: World, cfg: ScenarioConfig) -> World:
         """The world as the bridge's snapshot shows it (see the module docstring): noisy, late, lossy positions;
-        speed the ground speed and heading the course over the ground. Call once per step, before acting."""
+        speed and heading those of the air velocity (`wind_aware`: the ground velocity less the wind estimate), or
+        of the ground velocity. Call once per step, before acting."""
         pos, vel = self._true(world)
         if self.prev_pos_m is not None:
             w = (1.0 - self.latency_s / cfg.dt_s)[:, None, None]

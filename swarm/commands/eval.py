@@ -65,6 +65,7 @@ def air_condition(name: str):
 
 
 def run(args: argparse.Namespace) -> int:
+    import functools
     from dataclasses import asdict
 
     from tqdm import tqdm
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         import dataclasses
 
         air = args.air[1] if not args.no_wind_estimate else dataclasses.replace(args.air[1], wind_aware=False)
-        if args.evader == "suite" or getattr(args, "ray", None):
+        if args.evader == "suite" or args.ray:
             raise UserError("--air flies one enemy in this process: not with --evader suite or --ray")
         try:
             air.check(cfg)
@@ -100,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
         return run_suite(args, cfg, pursuer_spec, pursuers, baseline)
     evader = load_policy_arg(args.evader, cfg, "evader")
     pool = open_pool(args)
-    episodes = pool.run_episodes if pool is not None else run_episodes
+    episodes = pool.run_episodes if pool is not None else functools.partial(run_episodes, air=air)   # --air: no pool
     batches = -(-args.episodes // args.batch)
     if pool is not None and batches < pool.n_workers:
         print(f"ray: {batches} batch(es) of up to {args.batch} episodes for {pool.n_workers} workers; pass a "
@@ -108,12 +109,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         with tqdm(total=args.episodes, desc="episodes", unit="ep", disable=args.json, leave=False) as bar:
             results = episodes(cfg, pursuers, evader, args.episodes, args.seed, batch_size=args.batch,
-                               progress=bar.update, **({"air": air} if air is not None else {}))
+                               progress=bar.update)
         if baseline is not None:
             with tqdm(total=args.episodes, desc=f"episodes ({args.paired_with})", unit="ep", disable=args.json,
                       leave=False) as bar:
                 base = episodes(cfg, baseline, evader, args.episodes, args.seed, batch_size=args.batch,
-                                progress=bar.update, **({"air": air} if air is not None else {}))
+                                progress=bar.update)
     finally:
         if pool is not None:
             pool.close()

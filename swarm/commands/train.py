@@ -131,10 +131,8 @@ def is_ppo_config(path) -> bool:
     return "ppo" in config_tables(path)
 
 
-def run_ppo(args: argparse.Namespace) -> int:
-    """The IPPO baseline (`policies.ppo.train`) from a [ppo] config such as policies/pretrained/ippo.toml: same
-    config, seed and CPU kind, same actor."""
-    from sim.config import ConfigError
+def _refuse_trainer_flags(args: argparse.Namespace, config: str, why: str) -> None:
+    """UserError in one line when a config that carries its own budget is given the GA-TD3 trainer's flags."""
     from swarm.cli import UserError
 
     given = {"--algo": args.algo, "--episodes": args.episodes, "--evader": args.evader,
@@ -142,9 +140,18 @@ def run_ppo(args: argparse.Namespace) -> int:
              "--ray": args.ray}
     refused = [flag for flag, value in given.items() if value is not None]
     if refused:
-        raise UserError(f"--config {args.config}: an IPPO config ([ppo] table, policies/ppo.py) takes --seed, "
-                        f"--out, --scenario, --threads and --no-progress, not {', '.join(refused)} (its budget "
-                        f"is in the file; the enemy is the scripted one)")
+        raise UserError(f"--config {args.config}: {config} takes --seed, --out, --scenario, --threads and "
+                        f"--no-progress, not {', '.join(refused)} ({why})")
+
+
+def run_ppo(args: argparse.Namespace) -> int:
+    """The IPPO baseline (`policies.ppo.train`) from a [ppo] config such as policies/pretrained/ippo.toml: same
+    config, seed and CPU kind, same actor."""
+    from sim.config import ConfigError
+    from swarm.cli import UserError
+
+    _refuse_trainer_flags(args, "an IPPO config ([ppo] table, policies/ppo.py)",
+                          "its budget is in the file; the enemy is the scripted one")
     import dataclasses as dc
 
     from policies.ppo import PPOConfig, train
@@ -173,14 +180,8 @@ def run_scratch(args: argparse.Namespace) -> int:
     from sim.config import ConfigError
     from swarm.cli import UserError
 
-    given = {"--algo": args.algo, "--episodes": args.episodes, "--evader": args.evader,
-             "--population": args.population, "--grad-steps": args.grad_steps, "--resume": args.resume or None,
-             "--ray": args.ray}
-    refused = [flag for flag, value in given.items() if value is not None]
-    if refused:
-        raise UserError(f"--config {args.config}: a from-scratch GM-TD3 config ([gm] / [fast] tables, "
-                        f"policies/gm_td3.py) takes --seed, --out, --scenario, --threads and --no-progress, not "
-                        f"{', '.join(refused)} (its budget and population are in the file)")
+    _refuse_trainer_flags(args, "a from-scratch GM-TD3 config ([gm] / [fast] tables, policies/gm_td3.py)",
+                          "its budget and population are in the file")
     import dataclasses as dc
 
     from policies.gm_td3 import GMTD3Config, train
