@@ -1,4 +1,6 @@
 """`swarm experiment paper`: the paper's comparison (Fig. 19, Fig. 20) on our world.
+`swarm experiment ablation`: TD3, GA-TD3, GM-TD3, GM-TD3 without MMD or the stable mutation, and IPPO, at equal
+wall-clock, against the reference enemy suite.
 
     swarm experiment paper --reduced                 # a quick look: 1 seed, 400 episodes, 60 eval episodes
     swarm experiment paper --seeds 0 1 2 --episodes 3000 --eval-episodes 500
@@ -11,6 +13,18 @@ each run's pursuer policy and the scripted pursuit baseline at several speed rat
 With --config the runs train against the config's enemy (its `evader`, `more_evaders`, ...) unless --evader says
 otherwise; --eval-evaders evaluates every run and baseline against each enemy listed, one table and one panel
 each, with every algorithm paired with the last (GM-TD3) on the same episodes.
+
+    swarm experiment ablation --reduced              # 1 seed, 8 min per run, 100 episodes per cell, ratios 1.4 2 4
+    swarm experiment ablation                        # 6 arms x 3 seeds x 20 min, 500 episodes per cell (hours)
+    swarm experiment ablation --arms gm-td3 ga-td3 td3 --minutes 12 --seeds 0   # one lane; another lane may run
+                                                     # the other arms beside it into the same --runs
+
+The ablation trains every arm from a random start for the same --minutes of wall-clock (policies/ablation.py:
+the five TD3-family arms are one config, policies/pretrained/gm_td3_scratch.toml, with other [evo] switches; ippo
+is policies/pretrained/ippo.toml), then flies each run's actor, the hunting pursuit and the default pursuit against
+every member of the reference enemy suite at every ratio on held-out test episodes, and writes ABLATION.md (the
+worst case over the suite per ratio, paired McNemar steps, every member), ablation.json and three plots into --out.
+Runs and evaluations are cached in --runs, so a stopped ablation resumes.
 """
 
 from __future__ import annotations
@@ -21,19 +35,31 @@ import dataclasses
 from swarm import options
 from swarm.commands.train import ALGOS
 
+# policies.ablation.ARMS, spelled out so that building the parser does not import torch (tests/test_cli_errors.py
+# checks the two agree)
+ARMS = ("td3", "ga-td3", "gm-td3", "gm-td3-no-mmd", "gm-td3-no-stable-mutation", "ippo")
+PAPER_ONLY = ("algos", "episodes", "evader", "eval_evaders", "config", "scenario")
+ABLATION_ONLY = ("arms", "minutes", "baselines")
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("experiment",
                               help="reproduce the paper's comparisons (plots + table into runs/experiment/)",
                               description=__doc__, formatter_class=options.RawDescriptionDefaultsOnceFormatter)
     # The defaults named below are ExperimentConfig's (and .reduced()'s); tests/test_cli_errors.py checks them
-    p.add_argument("name", choices=["paper"], help="which experiment")
+    p.add_argument("name", choices=["paper", "ablation"], help="which experiment")
     p.add_argument("--reduced", action="store_true", help="a quick, small version")
-    p.add_argument("--algos", nargs="+", choices=ALGOS, help="algorithms (default all three)")
+    p.add_argument("--algos", nargs="+", choices=ALGOS, help="paper: algorithms (default all three)")
+    p.add_argument("--arms", nargs="+", choices=ARMS, help="ablation: arms (default all six)")
+    p.add_argument("--minutes", type=options.number(lo=0.0, hi=24 * 60.0, lo_open=True), metavar="MIN",
+                   help="ablation: wall-clock minutes per run, the same for every arm (default 20; --reduced 8)")
+    p.add_argument("--baselines", nargs="+", metavar="SPEC",
+                   help="ablation: pursuits flown beside the arms (default hunting pretrained: the hand-written "
+                        "pursuit and the current default)")
     p.add_argument("--seeds", nargs="+", type=options.seed, metavar="SEED",
                    help="training seeds (default 0 1 2; --reduced 0)")
     p.add_argument("--episodes", type=options.episodes, metavar="N",
-                   help="training episodes per run (default 3000; --reduced 400)")
+                   help="paper: training episodes per run (default 3000; --reduced 400)")
     p.add_argument("--evader", metavar="SPEC",
                    help="enemy during training: scripted | td3 (co-trained) | PATH of a frozen enemy actor "
                         "(default: the --config's, else scripted)")
@@ -41,18 +67,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="evaluate against each of these enemies (scripted | PATH | PATH+safety | module:function; "
                         "default: the enemy of training, the scripted one for a frozen enemy)")
     p.add_argument("--ratios", nargs="+", type=options.scenario_field("speed_ratio"), metavar="R",
-                   help="speed ratios to evaluate (default 1 1.4 2 3 4; --reduced 1.4 2 4)")
+                   help="speed ratios to evaluate (default 1 1.4 2 3 4; --reduced 1.4 2 4); "
+                        "ablation: 1.4 2 3 4, --reduced 1.4 2 4")
     p.add_argument("--eval-episodes", type=options.episodes, metavar="N",
-                   help="evaluation episodes per run and ratio (default 200; --reduced 60)")
+                   help="evaluation episodes per run and ratio (default 200; --reduced 60); ablation: per run, "
+                        "suite member and ratio, 500, --reduced 100")
     p.add_argument("--config", type=options.existing_file, metavar="FILE",
                    help="TOML training config shared by every run")
     p.add_argument("--scenario", type=options.existing_file, metavar="FILE",
                    help="scenario TOML (its keys and [layout]) for every run and evaluation; replaces the "
                         "--config's [scenario] table")
     p.add_argument("--out", type=options.output_dir_path, metavar="DIR",
-                   help="where plots and the table go (default runs/experiment/)")
+                   help="where plots and the table go (default runs/experiment/); ablation: runs/ablation/")
     p.add_argument("--runs", type=options.output_dir_path, metavar="DIR",
-                   help="where the training runs go (default runs/experiment)")
+                   help="where the training runs go (default runs/experiment); ablation: runs/ablation")
     p.set_defaults(func=run)
 
 
@@ -112,13 +140,47 @@ def check_config(exp) -> None:
         load_policy_arg(spec, scenario, "evader")
 
 
+def _refuse(args: argparse.Namespace, names: tuple[str, ...], other: str) -> None:
+    from swarm.errors import UserError
+    given = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n, None) not in (None, False)]
+    if given:
+        raise UserError(f"swarm experiment {args.name}: {', '.join(given)} belong(s) to `swarm experiment {other}`")
+
+
+def build_ablation(args: argparse.Namespace):
+    """The AblationConfig: the full or --reduced one with the flags applied."""
+    from policies.ablation import AblationConfig
+
+    exp = AblationConfig.reduced() if args.reduced else AblationConfig()
+    changes = {"arms": tuple(args.arms) if args.arms else None, "seeds": tuple(args.seeds) if args.seeds else None,
+               "minutes": args.minutes, "baselines": tuple(args.baselines) if args.baselines else None,
+               "speed_ratios": tuple(args.ratios) if args.ratios else None,
+               "eval_episodes": args.eval_episodes, "out_dir": str(args.out) if args.out else None,
+               "runs_dir": str(args.runs) if args.runs else None}
+    return dataclasses.replace(exp, **{k: v for k, v in changes.items() if v is not None})
+
+
 def run(args: argparse.Namespace) -> int:
     from policies.checkpoint import CheckpointError
     from policies.experiment import run_experiment
     from policies.loader import PolicySpecError
-    from sim.config import ConfigError
+    from sim.config import ConfigError, ScenarioConfig
     from swarm.cli import UserError
+    from swarm.common import load_policy_arg
 
+    if args.name == "ablation":
+        from policies.ablation import run_ablation
+        _refuse(args, PAPER_ONLY, "paper")
+        exp = build_ablation(args)
+        try:
+            for spec in exp.baselines:
+                load_policy_arg(spec, ScenarioConfig(), "pursuers")     # a bad spec fails before any training
+            path = run_ablation(exp, log=lambda s: print(s, flush=True))
+        except (ConfigError, CheckpointError, PolicySpecError, ValueError) as err:
+            raise UserError(str(err)) from None
+        print(f"wrote {path}")
+        return 0
+    _refuse(args, ABLATION_ONLY, "ablation")
     try:
         exp = build_config(args)
         check_config(exp)
