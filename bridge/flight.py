@@ -3,13 +3,15 @@
 - ArduPilot Copter: DO_SET_MODE GUIDED (custom mode 4), arm (only with --arm), NAV_TAKEOFF to the flight
   altitude; setpoints only once the vehicle is in the air.
 - PX4: stream setpoints (the current velocity and yaw) for more than 1 s at more than 2 Hz on the vehicle's own
-  clock, arm (only with --arm), then DO_SET_MODE OFFBOARD (main mode 6), retried while PX4 refuses it.
+  clock, arm (only with --arm), then DO_SET_MODE OFFBOARD (main mode 6), retried while PX4 refuses it, each retry
+  after streaming for more than 1 s again.
 - Hold: DO_SET_MODE LOITER (ArduPilot) or AUTO.LOITER (PX4), to every vehicle still reachable.
 Only the vehicles named by the user (one per link) are ever commanded, each by its own system id.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Callable
 
 from bridge import setpoints
@@ -20,6 +22,7 @@ from bridge.vehicle import VehicleState
 from bridge.wire import mavlink as M
 
 PX4_PRESTREAM_S = 1.3        # > 1 s of setpoints before OFFBOARD (vehicle time)
+PRESTREAM_WALL_PERIOD_S = 0.05   # and at least 20 Hz of wall time while streaming them
 OFFBOARD_TRIES = 4
 
 
@@ -63,17 +66,21 @@ def take_control(link: SwarmLink, arm: bool, alt_m: float, say: Callable[[str], 
 
 
 def _prestream(link: SwarmLink, vehicles: list[VehicleState], duration_s: float, timeout_s: float = 15.0) -> None:
-    """One hold setpoint per new telemetry sample of each vehicle until each has streamed for duration_s of its
-    own time (time_boot_ms), so the rate holds whatever the vehicle's clock speed."""
+    """Hold setpoints to each vehicle until each has streamed for duration_s of its own time (time_boot_ms): one per
+    new telemetry sample, so the rate holds whatever the vehicle's clock speed, and one every
+    PRESTREAM_WALL_PERIOD_S of wall time between samples, since telemetry at the control rate (2 Hz at dt 0.5 s) is
+    no faster than PX4's "more than 2 Hz" and any jitter would break the stream."""
     start: dict[int, int] = {}
     last: dict[int, int] = {}
+    sent_wall: dict[int, float] = {}
 
     def stream() -> bool:
+        now = time.monotonic()
         for v in vehicles:
             t = v.sample_time_ms()
-            if t is None or last.get(v.slot) == t:
+            if t is None or (last.get(v.slot) == t and now - sent_wall[v.slot] < PRESTREAM_WALL_PERIOD_S):
                 continue
-            last[v.slot] = t
+            last[v.slot], sent_wall[v.slot] = t, now
             start.setdefault(v.slot, t)
             link.send(v, setpoints.message(setpoints.hold_target(v.sample()), v.sysid, t))
         return all(v.slot in start and last[v.slot] - start[v.slot] > duration_s * 1000 for v in vehicles)
@@ -90,8 +97,10 @@ def _px4_offboard(link: SwarmLink, vehicles: list[VehicleState], say: Callable[[
         _require(link.command_all([(v, M.MAV_CMD_COMPONENT_ARM_DISARM, (1,)) for v in to_arm]), to_arm, "arming")
         say(f"armed {', '.join(v.name for v in to_arm)}")
     pending = list(vehicles)
-    for _ in range(OFFBOARD_TRIES):
-        _prestream(link, pending, 0.2)
+    for attempt in range(OFFBOARD_TRIES):
+        # A refusal may mean the stream broke (arming or a busy machine left a gap of more than 0.5 s): PX4 then
+        # wants more than 1 s of it again, so a retry streams the whole PX4_PRESTREAM_S, not a top-up.
+        _prestream(link, pending, 0.2 if attempt == 0 else PX4_PRESTREAM_S)
         results = link.command_all([(v, M.MAV_CMD_DO_SET_MODE, v.autopilot.guided_params()) for v in pending])
         refused = [(v, r) for v, r in zip(pending, results) if r != M.MAV_RESULT_ACCEPTED]
         for v, r in zip(pending, results):

@@ -59,3 +59,33 @@ def test_sequence_on_the_wire(serve, tmp_path, flavor, mode):
         assert (0x043F, M.MAV_FRAME_BODY_NED) in flown
         assert modes[-1][1][2:] == (4.0, 3.0)                                           # AUTO.LOITER
     assert all(m.target_system == 1 for m in frames if hasattr(m, "target_system"))      # only the named vehicle
+
+
+def test_px4_offboard_after_the_stream_broke(serve, monkeypatch):
+    """Arming slow enough to break the setpoint stream (more than 0.5 s of vehicle time without one) makes PX4 refuse
+    OFFBOARD; the retry streams for more than 1 s again, so the second request is accepted and the bridge flies.
+    (With only a top-up before the retry, every retry was refused: the flaky "OFFBOARD refused" under load.)"""
+    import time
+
+    from bridge.swarm_link import SwarmLink
+
+    cfg = ScenarioConfig(n_nfz=0, time_limit_s=1e5)
+    sitl = serve(circling, scenario=cfg, n_pursuers=1, speedup=1, flavor=Flavor.PX4)     # vehicle time = wall time
+    real = SwarmLink.command_all
+    offboard: list[list] = []
+
+    def slow_arming(self, calls, timeout_s=1.5):
+        results = real(self, calls, timeout_s)
+        if any(command == M.MAV_CMD_COMPONENT_ARM_DISARM for _, command, _ in calls):
+            time.sleep(0.8)             # 0.8 s without a setpoint: the stream broke
+        if any(command == M.MAV_CMD_DO_SET_MODE and params[1] == 6 for _, command, params in calls):
+            offboard.append(results)
+        return results
+
+    monkeypatch.setattr(SwarmLink, "command_all", slow_arming)
+    bridge = Bridge(cfg, circling, BridgeOptions([e["tcp"] for e in sitl.endpoints], mode=SetpointMode.ACCELERATION,
+                                                 arm=True, duration_s=1.0), say=lambda s: None)
+    report = bridge.fly().control
+    assert offboard[0] != [M.MAV_RESULT_ACCEPTED]          # the broken stream was refused ...
+    assert offboard[1] == [M.MAV_RESULT_ACCEPTED]          # ... and one retry was enough
+    assert report.ticks > 0 and not report.lost
