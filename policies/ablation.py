@@ -77,6 +77,8 @@ class AblationConfig:
     eval_seed: int = 1000                 # the test seeds: never used in training or selection
     enemies: tuple = SUITE
     baselines: tuple = BASELINES
+    scenario: dict = dataclasses.field(default_factory=dict)   # ScenarioConfig fields for training and evaluation
+                                                                # ({}: the default scenario)
     out_dir: str = "runs/ablation"
     runs_dir: str = "runs/ablation"
 
@@ -107,12 +109,16 @@ def run_config(exp: AblationConfig, arm: str, seed: int):
                                evo=dataclasses.replace(cfg.evo, **ARMS[arm]))
 
 
-def _train(arm: str, cfg, out: Path, log: Callable[[str], None]) -> None:
+def scenario_of(exp: AblationConfig) -> ScenarioConfig:
+    return ScenarioConfig.from_dict(exp.scenario) if exp.scenario else ScenarioConfig()
+
+
+def _train(exp: AblationConfig, arm: str, cfg, out: Path, log: Callable[[str], None]) -> None:
     if ARMS[arm] is None:
         from policies.ppo import train
     else:
         from policies.gm_td3 import train
-    train(cfg, out, log=log)
+    train(cfg, out, log=log, scenario=scenario_of(exp) if exp.scenario else None)
 
 
 def _trained(out: Path, cfg) -> bool:
@@ -122,8 +128,11 @@ def _trained(out: Path, cfg) -> bool:
 
 
 def _eval_settings(exp: AblationConfig, policy: str) -> dict:
-    return {"policy": policy, "enemies": list(exp.enemies), "speed_ratios": list(exp.speed_ratios),
-            "episodes": exp.eval_episodes, "seed": exp.eval_seed}
+    settings = {"policy": policy, "enemies": list(exp.enemies), "speed_ratios": list(exp.speed_ratios),
+                "episodes": exp.eval_episodes, "seed": exp.eval_seed}
+    if exp.scenario:                         # absent: the default scenario
+        settings["scenario"] = scenario_of(exp).to_dict()
+    return settings
 
 
 def evaluate_policy(exp: AblationConfig, spec: str, path: Path, log: Callable[[str], None]) -> dict:
@@ -135,7 +144,7 @@ def evaluate_policy(exp: AblationConfig, spec: str, path: Path, log: Callable[[s
         if cached.get("settings") == settings:
             return cached["flags"]
     from policies.loader import load_policy
-    scenario = ScenarioConfig()
+    scenario = scenario_of(exp)
     flags: dict = {name: {} for name in member_names(exp.enemies)}
     for ratio in exp.speed_ratios:
         sc = scenario.replace(speed_ratio=ratio)
@@ -173,7 +182,7 @@ def run_ablation(exp: AblationConfig, log: Callable[[str], None] = print) -> Pat
                 log(f"{out}: already trained, reusing")
             else:
                 log(f"training {arm} seed {seed} for {exp.minutes:g} min -> {out}")
-                _train(arm, cfg, out, log)
+                _train(exp, arm, cfg, out, log)
             training[arm].append(_training_record(out))
             flags[arm].append(evaluate_policy(exp, str(out / "pursuer.pt"), out / "ablation_eval.json", log))
     for name in exp.baselines:

@@ -106,6 +106,7 @@ CASES = {
         (["train", "--evader", "missing.pt"], "evader missing.pt", CHECK),
         (["train", "--resume", "--out", "old-run"], "--resume", CHECK),
         (["experiment", "paper", "--eval-evaders", "missing.pt"], "missing.pt", CHECK),
+        (["experiment", "ablation", "--baselines", "missing.pt"], "missing.pt", CHECK),
         (["eval", "--pursuers", "missing.pt"], "missing.pt", CHECK),
         (["key", "show", "missing.key"], "missing.key", CHECK),
         (["sitl", "--signing-key", "missing.key"], "missing.key", CHECK),
@@ -115,6 +116,12 @@ CASES = {
         (["scenario", "import", "missing.plan", "--out", "s.toml"], "FILE.plan", PARSE),
         (["scenario", "import", "x.rrd", "--out", "s.toml", "--pa-home"], "x.rrd", CHECK),   # not a plan (JSON)
         (["scenario", "export", "missing.toml", "--plan", "s.plan"], "FILE.toml", PARSE),
+    ],
+    "another experiment's flag": [
+        (["experiment", "ablation", "--algos", "td3"], "--algos", CHECK),
+        (["experiment", "paper", "--minutes", "5"], "--minutes", CHECK),
+        (["experiment", "ablation", "--minutes", "0"], "--minutes", PARSE),
+        (["experiment", "ablation", "--arms", "ppo"], "--arms", PARSE),
     ],
     "unknown argument": [
         (["eval", "--bogus"], "--bogus", PARSE),
@@ -277,6 +284,15 @@ def test_hand_written_defaults_are_the_configs():
     from swarm.commands.train import ALGOS as CLI_ALGOS
 
     assert CLI_ALGOS == ALGOS
+    from policies.ablation import ARMS, AblationConfig
+    from swarm.commands.experiment import ARMS as CLI_ARMS
+    assert CLI_ARMS == tuple(ARMS)
+    a, ar = AblationConfig(), AblationConfig.reduced()
+    assert f"(default {a.minutes:g}; --reduced {ar.minutes:g})" in _help_of("experiment", "--minutes")
+    assert f"ablation: {' '.join(f'{v:g}' for v in a.speed_ratios)}, --reduced " \
+           f"{' '.join(f'{v:g}' for v in ar.speed_ratios)}" in _help_of("experiment", "--ratios")
+    assert f"{a.eval_episodes}, --reduced {ar.eval_episodes}" in _help_of("experiment", "--eval-episodes")
+    assert f"(default {' '.join(a.baselines)}:" in _help_of("experiment", "--baselines")
     t = TrainConfig()
     for option, value in [("--algo", t.algo), ("--episodes", t.episodes), ("--seed", t.seed),
                           ("--threads", t.torch_threads), ("--grad-steps", t.grad_steps_per_generation),

@@ -38,7 +38,7 @@ from swarm.commands.train import ALGOS
 # policies.ablation.ARMS, spelled out so that building the parser does not import torch (tests/test_cli_errors.py
 # checks the two agree)
 ARMS = ("td3", "ga-td3", "gm-td3", "gm-td3-no-mmd", "gm-td3-no-stable-mutation", "ippo")
-PAPER_ONLY = ("algos", "episodes", "evader", "eval_evaders", "config", "scenario")
+PAPER_ONLY = ("algos", "episodes", "evader", "eval_evaders", "config")
 ABLATION_ONLY = ("arms", "minutes", "baselines")
 
 
@@ -55,7 +55,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="ablation: wall-clock minutes per run, the same for every arm (default 20; --reduced 8)")
     p.add_argument("--baselines", nargs="+", metavar="SPEC",
                    help="ablation: pursuits flown beside the arms (default hunting pretrained: the hand-written "
-                        "pursuit and the current default)")
+                        "pursuit and the shipped pursuer policy)")
     p.add_argument("--seeds", nargs="+", type=options.seed, metavar="SEED",
                    help="training seeds (default 0 1 2; --reduced 0)")
     p.add_argument("--episodes", type=options.episodes, metavar="N",
@@ -144,7 +144,7 @@ def _refuse(args: argparse.Namespace, names: tuple[str, ...], other: str) -> Non
     from swarm.errors import UserError
     given = [f"--{n.replace('_', '-')}" for n in names if getattr(args, n, None) not in (None, False)]
     if given:
-        raise UserError(f"swarm experiment {args.name}: {', '.join(given)} belong(s) to `swarm experiment {other}`")
+        raise UserError(f"{', '.join(given)}: only for `swarm experiment {other}`, not {args.name}")
 
 
 def build_ablation(args: argparse.Namespace):
@@ -157,6 +157,9 @@ def build_ablation(args: argparse.Namespace):
                "speed_ratios": tuple(args.ratios) if args.ratios else None,
                "eval_episodes": args.eval_episodes, "out_dir": str(args.out) if args.out else None,
                "runs_dir": str(args.runs) if args.runs else None}
+    if args.scenario:
+        from swarm.common import load_scenario
+        changes["scenario"] = load_scenario(args.scenario).to_dict()
     return dataclasses.replace(exp, **{k: v for k, v in changes.items() if v is not None})
 
 
@@ -164,20 +167,22 @@ def run(args: argparse.Namespace) -> int:
     from policies.checkpoint import CheckpointError
     from policies.experiment import run_experiment
     from policies.loader import PolicySpecError
-    from sim.config import ConfigError, ScenarioConfig
+    from sim.config import ConfigError
     from swarm.cli import UserError
     from swarm.common import load_policy_arg
 
     if args.name == "ablation":
-        from policies.ablation import run_ablation
+        from policies.ablation import run_ablation, run_config, scenario_of
         _refuse(args, PAPER_ONLY, "paper")
-        exp = build_ablation(args)
-        try:
+        try:                 # what the ablation would refuse after hours of training, refused now
+            exp = build_ablation(args)
+            for arm in exp.arms:
+                run_config(exp, arm, exp.seeds[0])
             for spec in exp.baselines:
-                load_policy_arg(spec, ScenarioConfig(), "pursuers")     # a bad spec fails before any training
-            path = run_ablation(exp, log=lambda s: print(s, flush=True))
+                load_policy_arg(spec, scenario_of(exp), "pursuers")
         except (ConfigError, CheckpointError, PolicySpecError, ValueError) as err:
             raise UserError(str(err)) from None
+        path = run_ablation(exp, log=lambda s: print(s, flush=True))
         print(f"wrote {path}")
         return 0
     _refuse(args, ABLATION_ONLY, "ablation")
