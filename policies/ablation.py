@@ -203,16 +203,18 @@ def _training_record(out: Path) -> dict:
     for IPPO (it has no periodic held-out evaluation)."""
     from policies import checkpoint as ckpt
     meta = ckpt.load(out / "pursuer.pt", kind="actor").get("meta", {})
-    curve = []
+    curve, critic = [], None
     for line in (out / "metrics.jsonl").read_text().splitlines():
         m = json.loads(line)
         if "time/wall_s" not in m:
             continue
+        if "critic/mc_abs_err" in m:        # the GM family: the critic against Monte-Carlo returns, held out
+            critic = {"mc_abs_err": m["critic/mc_abs_err"], "mc_abs_dev": m["critic/mc_abs_dev"]}
         y = m.get("val/capture_rate", m.get("train/capture_rate") if m.get("train/episodes") else None)
         if y is not None:
             curve.append([m["time/wall_s"] / 60.0, y])
     return {"wall_s": meta.get("wall_s"), "world_steps": meta.get("world_steps"),
-            "stopped_by": meta.get("stopped_by"), "curve": curve}
+            "stopped_by": meta.get("stopped_by"), "critic": critic, "curve": curve}
 
 
 def _pooled(per_seed: list[dict], member: str, ratio: str, key: str, tile: int = 1) -> np.ndarray:
@@ -275,15 +277,22 @@ def table(exp: AblationConfig, s: dict) -> str:
         "",
         "## Worst case over the suite (capture [95% CI], the member)",
         "",
-        "| policy | wall min per run | world steps per run | " + " | ".join(f"ratio {r}" for r in ratios) + " |",
-        "|---|---|---|" + "---|" * len(ratios),
+        "Critic: its last held-out mean |Q - G_MC| against Monte-Carlo returns (scaled return units), and in "
+        "brackets that of the best constant guess (the critic learns where the first is the smaller).",
+        "",
+        "| policy | wall min per run | world steps per run | critic | " + " | ".join(f"ratio {r}" for r in ratios)
+        + " |",
+        "|---|---|---|---|" + "---|" * len(ratios),
     ]
     for p in s["rates"]:
         t = s["training"].get(p)
         wall = f"{np.mean([x['wall_s'] for x in t]) / 60:.1f}" if t else "-"
         steps = f"{np.mean([x['world_steps'] for x in t]) / 1e6:.2f} M" if t else "-"
+        critics = [x["critic"] for x in t or () if x.get("critic")]
+        critic = (f"{np.mean([c['mc_abs_err'] for c in critics]):.2f} "
+                  f"({np.mean([c['mc_abs_dev'] for c in critics]):.2f})") if critics else "-"
         cells = [f"{_pct(s['rates'][p][s['worst'][p][r]][r])} ({s['worst'][p][r]})" for r in ratios]
-        lines.append(f"| {p} | {wall} | {steps} | " + " | ".join(cells) + " |")
+        lines.append(f"| {p} | {wall} | {steps} | {critic} | " + " | ".join(cells) + " |")
     lines += ["", "## Paired steps (same episodes, on the pair's worst member): only a / only b, exact McNemar p",
               "", "| a vs b | " + " | ".join(f"ratio {r}" for r in ratios) + " |", "|---|" + "---|" * len(ratios)]
     for name, cells in s["paired"].items():
@@ -305,6 +314,15 @@ def _plt():
     return plt
 
 
+def _finish(plt, fig, ax, path: Path) -> None:
+    ax.set_ylim(0, 100)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def _errorbar(ax, x, cells: list[dict], label: str, dashed: bool) -> None:
     y = np.array([c["capture"]["rate"] for c in cells]) * 100
     err = np.array([[c["capture"]["rate"] - c["capture"]["ci95"][0], c["capture"]["ci95"][1] - c["capture"]["rate"]]
@@ -322,12 +340,7 @@ def _plot_worst(s: dict, path: Path) -> None:
     ax.set_xlabel("enemy / pursuer maximum speed")
     ax.set_ylabel("capture rate (%), worst suite member, 95% Wilson")
     ax.set_title("Ablation: worst case over the enemy suite")
-    ax.set_ylim(0, 100)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path)
 
 
 def _plot_members(s: dict, path: Path) -> None:
@@ -361,9 +374,4 @@ def _plot_training(training: dict, path: Path) -> None:
     ax.set_xlabel("wall-clock (min)")
     ax.set_ylabel("capture at ratio 1.4 vs scripted (%)")
     ax.set_title("During training (GM family: validation episodes; IPPO: its training episodes)", fontsize=9)
-    ax.set_ylim(0, 100)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _finish(plt, fig, ax, path)
