@@ -21,9 +21,13 @@ seeds (every seed flies the same episodes, so two arms pair episode by episode);
 its flags are tiled over the seeds for pairing and its rate is given on its own episodes. The worst case of a
 policy at a ratio is the member it captures least often. A paired step (`PAIRS`, exact McNemar,
 `sim.evaluate.paired_capture`) compares two policies on the member that is the worst case of the pair (the lower of
-the two rates lowest; ties: the lower sum). Runs and their evaluations are cached in `runs_dir` (a run whose config matches and that
-finished is not trained again; an evaluation whose settings match is not flown again), so the experiment resumes
-where it stopped, and two invocations with disjoint `--arms` may share one `runs_dir`.
+the two rates lowest; ties: the lower sum). Runs and their evaluations are cached in `runs_dir` (a run whose
+config matches and that finished is not trained again; an evaluation whose settings match is not flown again), so
+the experiment resumes where it stopped, and two invocations with disjoint `--arms` may share one `runs_dir`.
+
+Measured (2026-12-20, 2-core AMD EPYC, 20 min per run, 200 episodes per cell; docs/experiments/ablation_seed0/ and
+docs/notebook/2026-12-20-ablation.md): every arm's worst case is the planning attacker, 4-17% at ratio 1.4 and
+0-4% at 2-4; no step GM > GA > TD3 is significant on it.
 
 Writes `ABLATION.md` (tables), `ablation.json` (every count), `ablation_worst_case.png`,
 `ablation_members.png` and `ablation_training.png` into `out_dir`.
@@ -62,6 +66,7 @@ PAIRS = (("gm-td3", "ga-td3"), ("ga-td3", "td3"), ("gm-td3", "gm-td3-no-mmd"),
          ("gm-td3", "gm-td3-no-stable-mutation"), ("gm-td3", "ippo"), ("gm-td3", "hunting"),
          ("gm-td3", "pretrained"))
 UNREACHABLE_ENV_STEPS = 10**12            # the budget of a run the clock stops
+REPO_ROOT = PRETRAINED_DIR.parent.parent
 
 
 @dataclass(frozen=True)
@@ -247,7 +252,20 @@ def summarise(exp: AblationConfig, flags: dict, training: dict) -> dict:
                                            for a, ts in training.items()},
             "curves": {a: [t["curve"] for t in ts] for a, ts in training.items()},
             "measured": datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": f"{platform.machine()} {platform.processor() or ''}".strip()}
+            "machine": _machine()}
+
+
+def _machine() -> str:
+    """The CPU model (Linux /proc/cpuinfo, else the platform's words) and the cores this process may use."""
+    model = platform.processor() or platform.machine()
+    try:
+        model = next(line.split(":", 1)[1].strip() for line in Path("/proc/cpuinfo").read_text().splitlines()
+                     if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    import os
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{model}, {cores} cores"
 
 
 def _rate(captured: np.ndarray, breached: np.ndarray) -> dict:
@@ -266,7 +284,8 @@ def table(exp: AblationConfig, s: dict) -> str:
     lines = [
         "# The ablation (`swarm experiment ablation`)",
         "",
-        f"Measured {s['measured']} on {s['machine']}. Every arm trained from a random start for {exp.minutes:g} min "
+        f"Written {s['measured']} on {s['machine']} (the runs trained there before it). Every arm trained from a "
+        f"random start for {exp.minutes:g} min "
         f"of wall-clock per run (seeds {list(exp.seeds)}), one run at a time or two side by side, one torch thread "
         f"each; held out: episodes 0-{exp.eval_episodes - 1} of seed {exp.eval_seed} per run, member and ratio "
         f"(counts pooled over seeds; baselines on their {exp.eval_episodes} episodes), 3-6 pursuers, 6 NFZs, "
@@ -303,7 +322,8 @@ def table(exp: AblationConfig, s: dict) -> str:
                   "| policy | " + " | ".join(s["members"]) + " |", "|---|" + "---|" * len(s["members"])]
         for p in s["rates"]:
             lines.append(f"| {p} | " + " | ".join(_pct(s["rates"][p][m][r]) for m in s["members"]) + " |")
-    lines += ["", f"Config: `{json.dumps(dataclasses.asdict(exp))}`", ""]
+    config = json.dumps(dataclasses.asdict(exp)).replace(str(REPO_ROOT) + "/", "")    # paths as in the repository
+    lines += ["", f"Config: `{config}`", ""]
     return "\n".join(lines)
 
 
