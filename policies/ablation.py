@@ -27,7 +27,7 @@ the experiment resumes where it stopped, and two invocations with disjoint `--ar
 
 Measured (2026-12-20, 2-core AMD EPYC, 20 min per run, 200 episodes per cell; docs/experiments/ablation_seed0/ and
 docs/notebook/2026-12-20-ablation.md): every arm's worst case is the planning attacker, 4-17% at ratio 1.4 and
-0-4% at 2-4; no step GM > GA > TD3 is significant on it.
+0-4% at 2-4. Over seeds 0-1, GA-TD3 beats GM-TD3 on it (p = 0.013 at 1.4), and TD3 is level with GA-TD3.
 
 Writes `ABLATION.md` (tables), `ablation.json` (every count), `ablation_worst_case.png`,
 `ablation_members.png` and `ablation_training.png` into `out_dir`.
