@@ -22,8 +22,9 @@ its flags are tiled over the seeds for pairing and its rate is given on its own 
 policy at a ratio is the member it captures least often. A paired step (`PAIRS`, exact McNemar,
 `sim.evaluate.paired_capture`) compares two policies on the member that is the worst case of the pair (the lower of
 the two rates lowest; ties: the lower sum). Runs and their evaluations are cached in `runs_dir` (a run whose
-config matches and that finished is not trained again; an evaluation whose settings match is not flown again), so
-the experiment resumes where it stopped, and two invocations with disjoint `--arms` may share one `runs_dir`.
+config matches and that finished is not trained again; an evaluation whose settings and checkpoint bytes match is
+not flown again), so the experiment resumes where it stopped, and two invocations with disjoint `--arms` may share
+one `runs_dir`.
 
 Measured (2026-12-20, 2-core AMD EPYC, 20 min per run, 200 episodes per cell; docs/experiments/ablation_seed0/ and
 docs/notebook/2026-12-20-ablation.md): every arm's worst case is the planning attacker, 4-17% at ratio 1.4 and
@@ -49,7 +50,8 @@ from sim.config import ScenarioConfig
 from sim.evaluate import Rate, paired_capture
 from sim.world import Outcome
 from policies.enemies.suite import SUITE, fly_suite, member_names
-from policies.loader import PRETRAINED_DIR
+from logs.metadata import file_sha256
+from policies.loader import PRETRAINED, PRETRAINED_DIR
 
 # arm -> the [evo] switches of its policies.gm_td3 run; None: the IPPO baseline (policies.ppo)
 ARMS: dict[str, dict | None] = {
@@ -133,8 +135,10 @@ def _trained(out: Path, cfg) -> bool:
 
 
 def _eval_settings(exp: AblationConfig, policy: str) -> dict:
-    settings = {"policy": policy, "enemies": list(exp.enemies), "speed_ratios": list(exp.speed_ratios),
-                "episodes": exp.eval_episodes, "seed": exp.eval_seed}
+    # the checkpoint's bytes too: a run trained again into the same folder must not reuse the old run's episodes
+    checkpoint = PRETRAINED["pursuers"] if policy == "pretrained" else policy
+    settings = {"policy": policy, "policy_sha256": file_sha256(checkpoint), "enemies": list(exp.enemies),
+                "speed_ratios": list(exp.speed_ratios), "episodes": exp.eval_episodes, "seed": exp.eval_seed}
     if exp.scenario:                         # absent: the default scenario
         settings["scenario"] = scenario_of(exp).to_dict()
     return settings

@@ -129,3 +129,10 @@ def test_tiny_ablation_tables_what_the_episodes_say(tiny, tmp_path):
     assert all(after[k] != before[k] for k in before if k.name != "pursuer.pt")
     s4 = json.loads((out / "ablation.json").read_text())
     assert s4["rates"]["td3"]["scripted"]["1.4"]["capture"]["episodes"] == 8
+
+    # a run trained again (another budget) into the same folder is flown again, not read from the old run's file
+    run_ablation(dataclasses.replace(tiny, eval_episodes=4, env_steps=45), log=lambda s: None)
+    again = _mtimes(tmp_path / "runs")
+    assert all(again[k] != after[k] for k in after if "baselines" not in str(k))
+    assert again[next(k for k in after if k.name == "hunting_eval.json")] == \
+        after[next(k for k in after if k.name == "hunting_eval.json")]          # the baseline did not change
