@@ -18,15 +18,12 @@ from sim.config import ConfigError, ScenarioConfig
 from policies.evolution import EvoConfig
 from policies.imitation import ImitationConfig
 from policies.residual import BASES
+from policies.run_folder import documented as _h
 from policies.td3 import TD3Config
 
 ALGOS = ("td3", "ga-td3", "gm-td3")
 VALIDATION_RULES = ("mean", "vs_scripted", "vs_base")
 _STRING_LISTS = {"more_evaders"}   # list-valued keys whose items are strings (the other lists hold numbers)
-
-
-def _h(default: Any, doc: str) -> Any:
-    return field(default=default, metadata={"doc": doc})
 
 
 @dataclass(frozen=True)

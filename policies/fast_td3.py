@@ -38,7 +38,7 @@ import json
 import math
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -59,10 +59,7 @@ from policies.head import HeadAction, action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
-
-
-def _h(default, doc: str):
-    return field(default=default, metadata={"doc": doc})
+from policies.run_folder import documented as _h, open_run_folder
 
 
 @dataclass(frozen=True)
@@ -482,11 +479,7 @@ def train(cfg: FastTD3Config, out: Path, log: Callable[[str], None] = print,
     """Train for `cfg.minutes`, evaluating every `eval_every_s`; writes metrics.jsonl, pursuer.pt (the folded actor,
     a plain `Actor` checkpoint), learner.pt (actor, critic, normaliser). Returns the last record."""
     torch.set_num_threads(cfg.torch_threads)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(dataclasses.asdict(cfg), indent=2))
-    metrics_path = out / "metrics.jsonl"
-    metrics_path.write_text("")
+    out, metrics_path = open_run_folder(out, dataclasses.asdict(cfg))
     run = Run(cfg, scenario)
     start = time.perf_counter()
     budget_s = cfg.minutes * 60.0

@@ -63,19 +63,16 @@ from sim.world import Outcome
 from policies import checkpoint as ckpt
 from policies.curriculum import Stage
 from policies.evolution import EvoConfig, evolve
-from policies.fast_td3 import FastTD3, FastTD3Config, Run, critic_rows, enemy_actions, evaluate_heldout
+from policies.fast_td3 import FastTD3, FastTD3Config, Run, evaluate_heldout
 from policies.head import actor_action
 from policies.mmd import mmd2
 from policies.networks import Actor, ActorLayout, actor_to_flat, flat_to_actor_, stacked_actor_forward
 from policies.normalize import fold_into_actor
 from policies.replay import GeneticMemory
+from policies.run_folder import documented as _h, open_run_folder
 
 # the files a checkpoint's git_commit is marked dirty for
 SOURCES = ("policies/gm_td3.py", "policies/fast_td3.py", "policies/evolution.py", "sim")
-
-
-def _h(default, doc: str):
-    return field(default=default, metadata={"doc": doc})
 
 
 @dataclass(frozen=True)
@@ -363,11 +360,7 @@ def train(cfg: GMTD3Config, out: Path, log: Callable[[str], None] = print,
     """Generations until the env-step budget (or `max_minutes`); writes config.json, metrics.jsonl, pursuer.pt
     (the best actor on validation, normaliser folded in: a plain `Actor` checkpoint) and learner.pt."""
     torch.set_num_threads(cfg.fast.torch_threads)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    metrics_path = out / "metrics.jsonl"
-    metrics_path.write_text("")
+    out, metrics_path = open_run_folder(out, cfg.to_dict())
     run = GMTD3(cfg, scenario)
     start = time.perf_counter()
     validation = Stage(cfg.validation_ratio)

@@ -40,7 +40,7 @@ import json
 import math
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -59,13 +59,10 @@ from policies import scripted
 from policies.head import action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
+from policies.run_folder import documented as _h, open_run_folder
 
 LOG_2PI = math.log(2.0 * math.pi)
 SOURCES = ("policies/ppo.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
-
-
-def _h(default, doc: str):
-    return field(default=default, metadata={"doc": doc})
 
 
 @dataclass(frozen=True)
@@ -370,11 +367,7 @@ def train(cfg: PPOConfig, out: Path, log: Callable[[str], None] = print, scenari
     iteration), pursuer.pt (the mean actor, normaliser folded in: a plain `Actor` checkpoint) and learner.pt.
     Returns the last record."""
     torch.set_num_threads(cfg.torch_threads)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(cfg.to_dict(), indent=2))
-    metrics_path = out / "metrics.jsonl"
-    metrics_path.write_text("")
+    out, metrics_path = open_run_folder(out, cfg.to_dict())
     run = Run(cfg, scenario)
     start = time.perf_counter()
     record: dict = {}
