@@ -6,7 +6,11 @@ The arms (`ARMS`):
 - the five TD3-family arms are `policies.gm_td3` runs of one config (`gm_config`, by default
   `policies/pretrained/gm_td3_scratch.toml`) that differ only in `[evo]`: `population_size = 0` is TD3, the GA with
   both switches off GA-TD3, both on GM-TD3, one off each of the two ablations;
-- `ippo` is `policies.ppo` on `ppo_config` (`policies/pretrained/ippo.toml`), the same actor network.
+- `ippo` is `policies.ppo` on `ppo_config` (`policies/pretrained/ippo.toml`), the same actor network;
+- `td3+suite`, `ga-td3+suite`, `gm-td3+suite` (asked for by name, not in the default six): the same switches on
+  `gm_suite_config` (`policies/pretrained/gm_td3_suite.toml`), which trains against the suite's planning and
+  feinting attackers as well as the scripted enemy (`policies.training_enemies`), so the table says whether
+  meeting the worst member in training moves the worst case.
 Equal wall-clock: every run gets the same `minutes` (`max_minutes`; its env-step budget is set out of reach unless
 `env_steps` says otherwise), in-training evaluation included, since that is part of what a method costs. Each
 trainer checks the cap after a generation (GM family, about a minute) or an iteration (IPPO, seconds), so a run
@@ -54,7 +58,7 @@ from logs.metadata import file_sha256
 from policies.loader import PRETRAINED, PRETRAINED_DIR
 
 # arm -> the [evo] switches of its policies.gm_td3 run; None: the IPPO baseline (policies.ppo)
-ARMS: dict[str, dict | None] = {
+SWITCHES: dict[str, dict | None] = {
     "td3": {"population_size": 0},
     "ga-td3": {"mmd": False, "stable_mutation": False},
     "gm-td3": {"mmd": True, "stable_mutation": True},
@@ -62,22 +66,30 @@ ARMS: dict[str, dict | None] = {
     "gm-td3-no-stable-mutation": {"mmd": True, "stable_mutation": False},
     "ippo": None,
 }
+# the same learners trained against the suite's attackers too (`gm_suite_config`); not in the default set
+SUITE_SUFFIX = "+suite"
+SUITE_TRAINED = ("td3", "ga-td3", "gm-td3")
+ARMS: dict[str, dict | None] = {**SWITCHES, **{a + SUITE_SUFFIX: SWITCHES[a] for a in SUITE_TRAINED}}
+DEFAULT_ARMS = tuple(SWITCHES)            # the six the comparison is about
 BASELINES = ("hunting", "pretrained")     # the hand-written pursuit and the current default
 # the steps the issue asks about, better-claimed first: each is tested paired on the pair's worst member
 PAIRS = (("gm-td3", "ga-td3"), ("ga-td3", "td3"), ("gm-td3", "gm-td3-no-mmd"),
          ("gm-td3", "gm-td3-no-stable-mutation"), ("gm-td3", "ippo"), ("gm-td3", "hunting"),
-         ("gm-td3", "pretrained"))
+         ("gm-td3", "pretrained"),
+         *((a + SUITE_SUFFIX, a) for a in SUITE_TRAINED), ("gm-td3+suite", "td3+suite"),
+         ("gm-td3+suite", "hunting"), ("td3+suite", "hunting"))
 UNREACHABLE_ENV_STEPS = 10**12            # the budget of a run the clock stops
 REPO_ROOT = PRETRAINED_DIR.parent.parent
 
 
 @dataclass(frozen=True)
 class AblationConfig:
-    arms: tuple = tuple(ARMS)
+    arms: tuple = DEFAULT_ARMS
     seeds: tuple = (0, 1, 2)
     minutes: float = 20.0                 # wall-clock per run, the same for every arm
     env_steps: int = 0                    # 0: the clock alone stops a run; else this budget too (tests)
     gm_config: str = str(PRETRAINED_DIR / "gm_td3_scratch.toml")
+    gm_suite_config: str = str(PRETRAINED_DIR / "gm_td3_suite.toml")     # the `+suite` arms'
     ppo_config: str = str(PRETRAINED_DIR / "ippo.toml")
     speed_ratios: tuple = (1.4, 2.0, 3.0, 4.0)
     eval_episodes: int = 500              # per run, member and ratio
@@ -110,7 +122,7 @@ def run_config(exp: AblationConfig, arm: str, seed: int):
         return dataclasses.replace(PPOConfig.load(exp.ppo_config), seed=seed, env_steps=budget,
                                    max_minutes=exp.minutes)
     from policies.gm_td3 import GMTD3Config
-    cfg = GMTD3Config.load(exp.gm_config)
+    cfg = GMTD3Config.load(exp.gm_suite_config if arm.endswith(SUITE_SUFFIX) else exp.gm_config)
     return dataclasses.replace(cfg, env_steps=budget, max_minutes=exp.minutes,
                                fast=dataclasses.replace(cfg.fast, seed=seed),
                                evo=dataclasses.replace(cfg.evo, **ARMS[arm]))
@@ -293,7 +305,9 @@ def table(exp: AblationConfig, s: dict) -> str:
         f"of wall-clock per run (seeds {list(exp.seeds)}), one run at a time or two side by side, one torch thread "
         f"each; held out: episodes 0-{exp.eval_episodes - 1} of seed {exp.eval_seed} per run, member and ratio "
         f"(counts pooled over seeds; baselines on their {exp.eval_episodes} episodes), 3-6 pursuers, 6 NFZs, "
-        "95% Wilson intervals. Worst case: the suite member the policy captures least often.",
+        "95% Wilson intervals. Worst case: the suite member the policy captures least often. The TD3-family arms "
+        f"train on `{Path(exp.gm_config).name}`, those named `{SUITE_SUFFIX}` on `{Path(exp.gm_suite_config).name}`"
+        " (the planning and feinting attackers in training too).",
         "",
         "![worst case](ablation_worst_case.png) ![members](ablation_members.png) "
         "![training](ablation_training.png)",

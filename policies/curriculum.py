@@ -1,8 +1,9 @@
 """A curriculum over the enemy's speed ratio and strength, advanced by the held-out capture rate (not in the paper;
 the project's choice for learning from scratch, in the spirit of Narvekar et al. 2020's survey of RL curricula).
 
-A stage is (speed ratio, share of worlds whose enemy is the weak `direct_evader`; the rest fly the scripted enemy of
-`policies.scripted`). The learner trains on the current stage; after each held-out evaluation on that stage it
+A stage is (speed ratio, share of worlds whose enemy is the weak `direct_evader`, share of worlds against the
+suite's planning and feinting attackers, half each; the rest fly the scripted enemy of `policies.scripted`): which
+world flies which is `policies.training_enemies`. The learner trains on the current stage; after each held-out evaluation on that stage it
 calls `Curriculum.record(capture_rate)`, and the curriculum moves to the next stage once the rate has reached
 `threshold` in `patience` evaluations in a row. The last stage is kept for good.
 
@@ -25,24 +26,37 @@ from sim.world import World
 @dataclass(frozen=True)
 class Stage:
     speed_ratio: float          # enemy max speed / pursuer max speed
-    direct_share: float = 0.0   # share of worlds flown against `direct_evader` (the rest: the scripted enemy)
+    direct_share: float = 0.0   # share of worlds flown against `direct_evader`
+    strong_share: float = 0.0   # share flown against the planning and feinting attackers, half each
+                                # (the rest: the scripted enemy)
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.direct_share <= 1.0:
-            raise ValueError(f"direct_share = {self.direct_share}: must be in [0, 1]")
+        for name in ("direct_share", "strong_share"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} = {getattr(self, name)}: must be in [0, 1]")
+        if self.direct_share + self.strong_share > 1.0 + 1e-9:
+            raise ValueError(f"direct_share + strong_share = {self.direct_share + self.strong_share}: "
+                             "must be at most 1")
 
     def scenario(self, base: ScenarioConfig) -> ScenarioConfig:
         return base.replace(speed_ratio=self.speed_ratio)
 
 
-def ratio_ladder(start: float, stop: float, step: float, direct_shares: tuple[float, ...] = ()) -> tuple[Stage, ...]:
+def ratio_ladder(start: float, stop: float, step: float, direct_shares: tuple[float, ...] = (),
+                 strong_shares: tuple[float, ...] = ()) -> tuple[Stage, ...]:
     """Stages start, start+step, ..., stop (stop included), the first ones preceded by stages at `start` with each
-    of `direct_shares` (e.g. (0.5,): half the worlds against the weak enemy before the scripted one alone)."""
+    of `direct_shares` (e.g. (0.5,): half the worlds against the weak enemy before the scripted one alone). With
+    `strong_shares`, the scripted stage at `start` is followed by stages at `start` with each share of worlds
+    against the planning and feinting attackers, and every later ratio keeps the last share (e.g. (0.25, 0.5):
+    the scripted enemy alone, then a quarter and then half of the worlds against the attackers, then the ratios)."""
     n = int(round((stop - start) / step)) if stop > start else 0
     ratios = [round(start + k * step, 6) for k in range(n + 1)]
     if ratios[-1] < stop - 1e-9:
         ratios.append(stop)
-    return tuple(Stage(start, s) for s in direct_shares) + tuple(Stage(r) for r in ratios)
+    strong = tuple(strong_shares)
+    last = strong[-1] if strong else 0.0
+    return (tuple(Stage(start, s) for s in direct_shares) + (Stage(start),)
+            + tuple(Stage(start, 0.0, s) for s in strong) + tuple(Stage(r, 0.0, last) for r in ratios[1:]))
 
 
 class Curriculum:

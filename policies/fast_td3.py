@@ -13,7 +13,9 @@ Reinforcement Learning for Humanoid Control"; Parallel Q-Learning, Li et al. 202
   of the target critic with the lower mean; target policy smoothing; delayed actor updates; soft target updates;
 - large batches and several updates per collected step;
 - running observation normalisation (`policies.normalize`) for actor and critic, folded into the saved actor;
-- a curriculum over the enemy's speed ratio and strength (`policies.curriculum`) advanced by held-out capture.
+- a curriculum over the enemy's speed ratio and strength (`policies.curriculum`) advanced by held-out capture;
+  strength is the share of worlds against the weak direct enemy (`direct_shares`) and against the suite's
+  planning and feinting attackers (`strong_shares`), drawn per world at each reset (`policies.training_enemies`).
 Each evaluation also measures the critic against Monte-Carlo returns of the held-out episodes (mean |Q(s, a) - G|,
 beside the error of the best constant guess, mean |G - mean G|), so "the critic learns" is a figure.
 
@@ -52,14 +54,14 @@ from sim.observe import ACTION_DIM, OBS_DIM, observe
 from sim.step import step
 from sim.world import Outcome, World
 from policies import checkpoint as ckpt
-from policies import scripted
-from policies.curriculum import Curriculum, Stage, direct_evader, ratio_ladder
+from policies.curriculum import Curriculum, Stage, ratio_ladder
 from policies.distributional import DistributionalTwinCritic, clipped_double_target, cross_entropy
 from policies.head import HeadAction, action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
 from policies.run_folder import documented as _h, open_run_folder
+from policies.training_enemies import KIND_NAMES, TrainingEnemies, draw_kinds, heldout_kinds
 
 
 @dataclass(frozen=True)
@@ -96,6 +98,9 @@ class FastTD3Config:
     ratio_step: float = _h(0.2, "curriculum: speed ratio step between stages")
     direct_shares: tuple = _h((), "curriculum: stages at ratio_start with this share of worlds against the weak "
                                   "straight-at-the-PA enemy, before the scripted enemy alone (e.g. 0.5)")
+    strong_shares: tuple = _h((), "curriculum: after the scripted enemy alone at ratio_start, stages there with this "
+                                  "share of worlds against the planning and feinting attackers (half each); every "
+                                  "later ratio keeps the last share (e.g. 0.25,0.5)")
     promote_at: float = _h(0.6, "curriculum: held-out capture rate that moves to the next stage")
     patience: int = _h(1, "curriculum: evaluations in a row at or above promote_at")
     eval_every_s: float = _h(60.0, "wall-clock seconds between held-out evaluations")
@@ -111,7 +116,8 @@ class FastTD3Config:
 
     @property
     def stages(self) -> tuple[Stage, ...]:
-        return ratio_ladder(self.ratio_start, self.ratio_stop, self.ratio_step, tuple(self.direct_shares))
+        return ratio_ladder(self.ratio_start, self.ratio_stop, self.ratio_step, tuple(self.direct_shares),
+                            tuple(self.strong_shares))
 
 
 # -- the learner ---------------------------------------------------------------------------------------------------
@@ -233,19 +239,6 @@ def critic_rows(obs: np.ndarray) -> np.ndarray:
 
 # -- acting in the worlds ------------------------------------------------------------------------------------------
 
-def enemy_actions(world: World, cfg: ScenarioConfig, direct: np.ndarray) -> np.ndarray:
-    """[B, 2] the enemy's (accel, heading rate): the weak direct enemy where `direct` [B], else the scripted one."""
-    out = np.empty((world.batch_size, ACTION_DIM))
-    if direct.any():
-        rows = np.flatnonzero(direct)
-        out[rows] = direct_evader(world.index(rows), cfg)[:, -1]
-    if not direct.all():
-        rows = np.flatnonzero(~direct)
-        sub = world if len(rows) == world.batch_size else world.index(rows)
-        out[rows] = scripted.evader(sub.read_only(), cfg)[:, -1]
-    return out
-
-
 @dataclass
 class HeldOut:
     """One held-out evaluation: capture rate and the critic against Monte-Carlo returns."""
@@ -262,6 +255,7 @@ class HeldOut:
     mc_slope: float          # cov(Q, G_MC) / var Q: 1 when Q is calibrated (G rises one for one with Q)
     mc_steps: int            # pursuer steps compared (those whose discounted tail the time limit did not cut)
     seconds: float
+    by_enemy: dict = dataclasses.field(default_factory=dict)   # enemy kind name -> [captured, episodes]
 
     @property
     def capture_rate(self) -> float:
@@ -271,14 +265,16 @@ class HeldOut:
 def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, episodes: int, seed: int,
                      gamma: float, reward_scale: float) -> HeldOut:
     """Fly `episodes` held-out worlds (episode i of `seed` as in `sim.evaluate`) with the deterministic actor; the
-    first round(direct_share x episodes) against the weak enemy. Returns capture and critic-vs-MC figures.
+    enemies split by `policies.training_enemies.heldout_kinds` (the first direct, then the attackers, then the
+    scripted enemy). Returns capture (also per enemy kind) and critic-vs-MC figures.
     Finished worlds drop out of the batch (episodes last 100 to 600 steps)."""
     t0 = time.perf_counter()
     cfg = stage.scenario(scenario)
     world = episode_worlds(cfg, seed, 0, episodes)
     obs = observe(world, cfg)
     U, T = cfg.n_pursuer_slots, cfg.max_steps
-    direct = np.arange(episodes) < round(stage.direct_share * episodes)
+    kinds = heldout_kinds(episodes, stage.direct_share, stage.strong_share)
+    enemies = TrainingEnemies()
     scale = action_scale(cfg)
     r = np.zeros((T, episodes, U))                 # scaled rewards, per step, world, pursuer slot
     e = np.zeros((T, episodes, U), bool)           # the pursuer's episode ended at this step
@@ -294,7 +290,7 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
         qv[t, rows] = learner.q_values(crit.reshape(B * U, -1), act.reshape(-1, ACTION_DIM)).reshape(B, U)
         actions = np.zeros((B, U + 1, ACTION_DIM))
         actions[:, :U] = actor_action(act, scale).action
-        actions[:, U] = enemy_actions(world, cfg, direct[rows])
+        actions[:, U] = enemies(world, cfg, kinds[rows])
         acting = world.alive[:, :U] & (world.outcome == Outcome.RUNNING)[:, None]
         world, result = step(world, actions, cfg)
         done = world.outcome != Outcome.RUNNING
@@ -326,16 +322,18 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     keep = v & ~(timed_out & (to_end < horizon))
     err = qv[keep] - g[keep]
     nan = float("nan")
+    by_enemy = {KIND_NAMES[int(k)]: [int((outcome[kinds == k] == Outcome.CAPTURED).sum()), int((kinds == k).sum())]
+                for k in np.unique(kinds)}
     if not keep.any():
         return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
-                       nan, nan, nan, nan, nan, 0, time.perf_counter() - t0)
+                       nan, nan, nan, nan, nan, 0, time.perf_counter() - t0, by_enemy)
     dev = g[keep] - g[keep].mean()
     q_dev = qv[keep] - qv[keep].mean()
     return HeldOut(episodes, int((outcome == Outcome.CAPTURED).sum()), int((outcome == Outcome.BREACHED).sum()),
                    float(np.abs(err).mean()), float(err.mean()), float(np.abs(dev).mean()),
                    float(1.0 - (err ** 2).mean() / max((dev ** 2).mean(), 1e-12)),
                    float((q_dev * dev).mean() / max((q_dev ** 2).mean(), 1e-12)), int(keep.sum()),
-                   time.perf_counter() - t0)
+                   time.perf_counter() - t0, by_enemy)
 
 
 # -- the training run ----------------------------------------------------------------------------------------------
@@ -357,7 +355,8 @@ class Run:
                                   cfg.gamma)
         self.obs = self.env.reset()
         self.sigma = self._draw_sigma(cfg.n_worlds)
-        self.direct = self._draw_direct(cfg.n_worlds)
+        self.enemies = TrainingEnemies()
+        self.enemy_kind = self._draw_enemies(cfg.n_worlds)          # [B] each world's enemy (training_enemies)
         self.scale = action_scale(self.scenario)
         self.env_steps = self.world_steps = self.samples = 0
         self.episodes = self.captures = 0
@@ -376,8 +375,9 @@ class Run:
     def _draw_sigma(self, k: int) -> np.ndarray:
         return self.rng_noise.uniform(self.cfg.std_min, self.cfg.std_max, k)
 
-    def _draw_direct(self, k: int) -> np.ndarray:
-        return self.rng_enemy.random(k) < self.curriculum.stage.direct_share
+    def _draw_enemies(self, k: int) -> np.ndarray:
+        stage = self.curriculum.stage
+        return draw_kinds(self.rng_enemy, k, stage.direct_share, stage.strong_share)
 
     def collect(self) -> None:
         """One env step of every world with the exploring actor; its n-step transitions into the replay."""
@@ -412,7 +412,7 @@ class Run:
             self.episodes += int(done.sum())
             self.captures += int((info["final_outcome"][done] == Outcome.CAPTURED).sum())
             self.sigma[done] = self._draw_sigma(int(done.sum()))
-            self.direct[done] = self._draw_direct(int(done.sum()))
+            self.enemy_kind[done] = self._draw_enemies(int(done.sum()))
         acting = info["acting"][:, :U]
         truncated = acting & ~term[:, :U] if cut else trunc[:, None] & acting
         rows_now = critic_rows(own) if cfg.central_critic else own
@@ -424,8 +424,8 @@ class Run:
         self.env_steps += 1
         self.world_steps += B
         if self._enemy_pool is not None:
-            world, scen, direct = self.env.world, self.env.cfg, self.direct.copy()
-            self._next_enemy = (world, scen, direct, self._enemy_pool.submit(enemy_actions, world, scen, direct))
+            world, scen, kinds = self.env.world, self.env.cfg, self.enemy_kind.copy()
+            self._next_enemy = (world, scen, kinds, self._enemy_pool.submit(self.enemies, world, scen, kinds))
         t3 = time.perf_counter()
         self.timers["act"] += t1 - t0
         self.timers["enemy"] += t_enemy - t1
@@ -439,11 +439,11 @@ class Run:
         worlds, scenario and enemy draws (a curriculum promotion or a reset in between makes it stale)."""
         pending, self._next_enemy = self._next_enemy, None
         if pending is not None:
-            world, scen, direct, future = pending
+            world, scen, kinds, future = pending
             out = future.result()
-            if world is self.env.world and scen is self.env.cfg and np.array_equal(direct, self.direct):
+            if world is self.env.world and scen is self.env.cfg and np.array_equal(kinds, self.enemy_kind):
                 return out
-        return enemy_actions(self.env.world, self.env.cfg, self.direct)
+        return self.enemies(self.env.world, self.env.cfg, self.enemy_kind)
 
     def learn(self) -> dict[str, float]:
         cfg = self.cfg
@@ -470,7 +470,7 @@ class Run:
         if not self.curriculum.record(capture_rate):
             return False
         self.env.cfg = self.scenario
-        self.direct = self._draw_direct(self.cfg.n_worlds)
+        self.enemy_kind = self._draw_enemies(self.cfg.n_worlds)
         return True
 
 
@@ -514,8 +514,8 @@ def _record(run: Run, held: HeldOut, interval: dict[str, list[float]], wall_s: f
            "transitions": run.replay.size, "updates": run.learner.n_updates, "train/episodes": run.episodes,
            "train/capture_rate": run.captures / max(run.episodes, 1),
            "stage/speed_ratio": stage.speed_ratio, "stage/direct_share": stage.direct_share,
-           "stage/index": run.curriculum.index,
-           "eval/episodes": held.episodes, "eval/capture_rate": held.capture_rate, "eval/capture_ci95": [lo, hi],
+           "stage/strong_share": stage.strong_share, "stage/index": run.curriculum.index,
+           "eval/episodes": held.episodes, "eval/by_enemy": held.by_enemy, "eval/capture_rate": held.capture_rate, "eval/capture_ci95": [lo, hi],
            "eval/breach_rate": held.breached / max(held.episodes, 1),
            "critic/mc_abs_err": held.mc_abs_err, "critic/mc_bias": held.mc_bias,
            "critic/mc_abs_dev": held.mc_abs_dev, "critic/mc_explained": held.mc_explained,
@@ -533,7 +533,8 @@ def _record(run: Run, held: HeldOut, interval: dict[str, list[float]], wall_s: f
 
 def _progress_line(r: dict) -> str:
     lo, hi = r["eval/capture_ci95"]
-    return (f"[{r['time/wall_s']:6.0f} s] ratio {r['stage/speed_ratio']:.1f} (direct {r['stage/direct_share']:.0%})"
+    return (f"[{r['time/wall_s']:6.0f} s] ratio {r['stage/speed_ratio']:.1f} (direct {r['stage/direct_share']:.0%},"
+            f" attackers {r['stage/strong_share']:.0%})"
             f" | held-out capture {r['eval/capture_rate']:.0%} [{lo:.0%}, {hi:.0%}] of {r['eval/episodes']}"
             f" | train capture {r['train/capture_rate']:.0%} of {r['train/episodes']}"
             f" | critic |Q-G| {r['critic/mc_abs_err']:.2f}"

@@ -94,6 +94,8 @@ class GMTD3Config:
     validation_ratio: float = _h(1.4, "speed ratio of the validation episodes that pick the saved actor")
     validation_episodes: int = _h(64, "validation episodes per evaluation")
     validation_seed: int = _h(30_000, "seed of the validation episodes (apart from 1000-1999 and eval_seed)")
+    validation_strong_share: float = _h(0.0, "share of the validation episodes flown against the planning and "
+                                             "feinting attackers (half each; the rest the scripted enemy)")
 
     @property
     def population_size(self) -> int:
@@ -363,7 +365,7 @@ def train(cfg: GMTD3Config, out: Path, log: Callable[[str], None] = print,
     out, metrics_path = open_run_folder(out, cfg.to_dict())
     run = GMTD3(cfg, scenario)
     start = time.perf_counter()
-    validation = Stage(cfg.validation_ratio)
+    validation = Stage(cfg.validation_ratio, strong_share=cfg.validation_strong_share)
     best: dict = {"capture": -1.0}
     record: dict = {}
     stopped_by = "env_steps"
@@ -402,7 +404,8 @@ def _record(run: GMTD3, held: dict, pick: str, val, best: dict, metrics: dict, w
     rec = {"time/wall_s": wall, "generation": run.generations, "env_steps": run.env_steps,
            "world_steps": run.world_steps, "updates": run.learner.n_updates, "transitions": run.replay.size,
            "stage/speed_ratio": stage.speed_ratio, "stage/direct_share": stage.direct_share,
-           "stage/index": run.curriculum.index, "eval/picked": pick,
+           "stage/strong_share": stage.strong_share, "stage/index": run.curriculum.index, "eval/picked": pick,
+           "eval/by_enemy": h.by_enemy, "val/by_enemy": val.by_enemy,
            "eval/episodes": h.episodes, "eval/capture_rate": h.capture_rate, "eval/capture_ci95": [lo, hi],
            "eval/breach_rate": h.breached / max(h.episodes, 1),
            "val/speed_ratio": run.gm.validation_ratio, "val/capture_rate": val.capture_rate,
@@ -428,7 +431,9 @@ def _progress_line(r: dict) -> str:
         c = r["fitness/capture_by_member"]
         fit = f" | gen capture pop max {max(c[:-1]):.0%} rl {c[-1]:.0%}"
     return (f"[{r['time/wall_s']:6.0f} s] gen {r['generation']} ({r['env_steps']} env steps)"
-            f" | ratio {r['stage/speed_ratio']:.1f} held-out {r['eval/capture_rate']:.0%} [{lo:.0%}, {hi:.0%}]"
+            f" | ratio {r['stage/speed_ratio']:.1f}"
+            + (f" (attackers {r['stage/strong_share']:.0%})" if r["stage/strong_share"] else "") +
+            f" held-out {r['eval/capture_rate']:.0%} [{lo:.0%}, {hi:.0%}]"
             f" ({r['eval/picked']}; rl {r['eval/rl_capture_rate']:.0%})"
             f" | val @{r['val/speed_ratio']:.1f} {r['val/capture_rate']:.0%} [{vlo:.0%}, {vhi:.0%}]"
             f" best {r['val/best']:.0%} (gen {r['val/best_generation']})" + fit +
@@ -451,7 +456,9 @@ def save(run: GMTD3, out: Path, record: dict, best: dict, stopped_by: str, confi
             "torch": str(torch.__version__), "torch_threads": cfg.fast.torch_threads,
             "selected": {k: v for k, v in best.items() if k != "actor"},
             "selection": f"best validation capture at ratio {cfg.validation_ratio}, {cfg.validation_episodes} "
-                         f"episodes of seed {cfg.validation_seed}",
+                         f"episodes of seed {cfg.validation_seed}"
+                         + (f", {cfg.validation_strong_share:.0%} of them against the planning and feinting attackers"
+                            if cfg.validation_strong_share else ""),
             "curriculum_stage": dataclasses.asdict(run.curriculum.stage), "last_eval": record,
             "init": "random (no scripted base, no clone, no residual)", "folded_normalizer": True}
     scenario = run.base_scenario.replace(speed_ratio=cfg.validation_ratio)

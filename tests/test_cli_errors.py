@@ -287,6 +287,9 @@ def test_hand_written_defaults_are_the_configs():
     from policies.ablation import ARMS, AblationConfig
     from swarm.commands.experiment import ARMS as CLI_ARMS
     assert CLI_ARMS == tuple(ARMS)
+    from policies.ablation import DEFAULT_ARMS
+    from swarm.commands.experiment import DEFAULT_ARMS as CLI_DEFAULT_ARMS
+    assert CLI_DEFAULT_ARMS == DEFAULT_ARMS == AblationConfig().arms
     a, ar = AblationConfig(), AblationConfig.reduced()
     assert f"(default {a.minutes:g}; --reduced {ar.minutes:g})" in _help_of("experiment", "--minutes")
     assert f"ablation: {' '.join(f'{v:g}' for v in a.speed_ratios)}, --reduced " \

@@ -18,6 +18,8 @@ each, with every algorithm paired with the last (GM-TD3) on the same episodes.
     swarm experiment ablation                        # 6 arms x 3 seeds x 20 min, 500 episodes per cell (hours)
     swarm experiment ablation --arms gm-td3 ga-td3 td3 --minutes 12 --seeds 0   # one lane; another lane may run
                                                      # the other arms beside it into the same --runs
+    swarm experiment ablation --arms td3 gm-td3 td3+suite gm-td3+suite   # +suite: trained against the
+                                                     # planning and feinting attackers too
 
 The ablation trains every arm from a random start for the same --minutes of wall-clock (policies/ablation.py:
 the five TD3-family arms are one config, policies/pretrained/gm_td3_scratch.toml, with other [evo] switches; ippo
@@ -37,7 +39,9 @@ from swarm.commands.train import ALGOS
 
 # policies.ablation.ARMS, spelled out so that building the parser does not import torch (tests/test_cli_errors.py
 # checks the two agree)
-ARMS = ("td3", "ga-td3", "gm-td3", "gm-td3-no-mmd", "gm-td3-no-stable-mutation", "ippo")
+ARMS = ("td3", "ga-td3", "gm-td3", "gm-td3-no-mmd", "gm-td3-no-stable-mutation", "ippo", "td3+suite",
+        "ga-td3+suite", "gm-td3+suite")
+DEFAULT_ARMS = ARMS[:6]
 PAPER_ONLY = ("algos", "episodes", "evader", "eval_evaders", "config")
 ABLATION_ONLY = ("arms", "minutes", "baselines")
 
@@ -50,7 +54,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("name", choices=["paper", "ablation"], help="which experiment")
     p.add_argument("--reduced", action="store_true", help="a quick, small version")
     p.add_argument("--algos", nargs="+", choices=ALGOS, help="paper: algorithms (default all three)")
-    p.add_argument("--arms", nargs="+", choices=ARMS, help="ablation: arms (default all six)")
+    p.add_argument("--arms", nargs="+", choices=ARMS, help="ablation: arms (default the first six; "
+                   "ARM+suite: the same learner trained against the suite's attackers too)")
     p.add_argument("--minutes", type=options.number(lo=0.0, hi=24 * 60.0, lo_open=True), metavar="MIN",
                    help="ablation: wall-clock minutes per run, the same for every arm (default 20; --reduced 8)")
     p.add_argument("--baselines", nargs="+", metavar="SPEC",

@@ -60,9 +60,14 @@ def test_each_arm_is_the_config_it_names(tiny):
         cfg = run_config(tiny, arm, seed=4)
         if ARMS[arm] is None:
             assert isinstance(cfg, PPOConfig) and arm == "ippo" and cfg.seed == 4
+        elif arm.endswith("+suite"):                      # the same learner on the suite-trained config
+            assert isinstance(cfg, GMTD3Config) and cfg.algo + "+suite" == arm and cfg.fast.seed == 4
+            suite = GMTD3Config.load(tiny.gm_suite_config)
+            assert cfg.fast.strong_shares == suite.fast.strong_shares != () and cfg.validation_strong_share > 0
         else:
             assert isinstance(cfg, GMTD3Config) and cfg.algo == arm and cfg.fast.seed == 4
             assert cfg.fast.n_worlds == 8                 # the rest is the shared config's
+            assert cfg.fast.strong_shares == () and cfg.validation_strong_share == 0    # the scripted enemy only
         assert cfg.max_minutes == 5.0 and cfg.env_steps == 30
     clock_only = run_config(AblationConfig(minutes=3.0), "gm-td3", seed=0)
     assert clock_only.env_steps > 10**9 and clock_only.max_minutes == 3.0    # the clock alone stops it

@@ -277,7 +277,10 @@ def test_a_few_seconds_of_training_give_a_checkpoint_eval_loads(tmp_path):
     scenario = ScenarioConfig(time_limit_s=15.0)
     record = train(_tiny(ratio_start=1.0, ratio_stop=1.2, promote_at=0.0, gamma=0.5), tmp_path, log=lambda s: None,
                    scenario=scenario)
-    assert record["updates"] > 0 and record["stage/speed_ratio"] == 1.2   # promote_at 0: every evaluation passes
+    # promote_at 0: every evaluation passes (the record names the stage it was flown on, so after one evaluation,
+    # all a loaded machine may fit in the budget, it says 1.0 and promoted)
+    assert record["updates"] > 0 and (record["stage/speed_ratio"] == 1.2 or record["curriculum/promoted"])
+    assert ckpt.load(tmp_path / "pursuer.pt")["meta"]["curriculum_stage"]["speed_ratio"] == 1.2
     assert np.isfinite(record["critic/mc_abs_err"])
     policy = ckpt.load_actor_policy(tmp_path / "pursuer.pt", scenario)
     world = sample_worlds(scenario, np.random.default_rng(0), 3)
