@@ -141,9 +141,16 @@ def _train(exp: AblationConfig, arm: str, cfg, out: Path, log: Callable[[str], N
 
 
 def _trained(out: Path, cfg) -> bool:
+    """The run in `out` finished with this config. The stored config is read back through the config class, so a
+    field added since the run was trained counts as its default (a new field's default is the old behaviour), and
+    adding one does not retrain every cached run."""
     cfg_file = out / "config.json"
-    return (out / "pursuer.pt").exists() and cfg_file.exists() and \
-        json.loads(cfg_file.read_text()) == json.loads(json.dumps(cfg.to_dict()))
+    if not ((out / "pursuer.pt").exists() and cfg_file.exists()):
+        return False
+    try:
+        return type(cfg).from_dict(json.loads(cfg_file.read_text())) == cfg
+    except (ValueError, TypeError):         # a key the config no longer has, or a value it cannot take
+        return False
 
 
 def _eval_settings(exp: AblationConfig, policy: str) -> dict:

@@ -141,3 +141,23 @@ def test_tiny_ablation_tables_what_the_episodes_say(tiny, tmp_path):
     assert all(again[k] != after[k] for k in after if "baselines" not in str(k))
     assert again[next(k for k in after if k.name == "hunting_eval.json")] == \
         after[next(k for k in after if k.name == "hunting_eval.json")]          # the baseline did not change
+
+
+def test_a_cached_run_counts_as_trained_when_its_config_lacks_only_fields_added_since(tiny, tmp_path):
+    from policies.ablation import _trained
+
+    cfg = run_config(tiny, "gm-td3", seed=0)
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "pursuer.pt").write_bytes(b"x")
+    stored = json.loads(json.dumps(cfg.to_dict()))
+    del stored["validation_strong_share"], stored["fast"]["strong_shares"]      # fields newer than the run
+    (out / "config.json").write_text(json.dumps(stored))
+    assert _trained(out, cfg)
+    stored["fast"]["n_step"] += 1                                                 # another config: train it
+    (out / "config.json").write_text(json.dumps(stored))
+    assert not _trained(out, cfg)
+    stored["fast"]["n_step"] -= 1
+    stored["gone"] = 1                                                            # a key no config has
+    (out / "config.json").write_text(json.dumps(stored))
+    assert not _trained(out, cfg)
