@@ -2,10 +2,10 @@
 the project's choice for learning from scratch, in the spirit of Narvekar et al. 2020's survey of RL curricula).
 
 A stage is (speed ratio, share of worlds whose enemy is the weak `direct_evader`, share of worlds against the
-suite's planning and feinting attackers, half each; the rest fly the scripted enemy of `policies.scripted`): which
-world flies which is `policies.training_enemies`. The learner trains on the current stage; after each held-out evaluation on that stage it
-calls `Curriculum.record(capture_rate)`, and the curriculum moves to the next stage once the rate has reached
-`threshold` in `patience` evaluations in a row. The last stage is kept for good.
+suite's planning and feinting attackers, half each; the rest fly the scripted enemy of `policies.scripted`); which
+world flies which is `policies.training_enemies`. The learner trains on the current stage; after each held-out
+evaluation on that stage it calls `Curriculum.record(capture_rate)`, and the curriculum moves to the next stage
+once the rate has reached `threshold` in `patience` evaluations in a row. The last stage is kept for good.
 
 The speed ratio is a scenario field (`ScenarioConfig.speed_ratio`: enemy max speed = ratio x pursuer max speed), read
 by `sim.step` for the speed limits, by the scripted enemy and by the guard posts in the observation, so a new stage
