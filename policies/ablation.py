@@ -20,19 +20,21 @@ is not reproducible bit for bit (its checkpoint says `stopped_by: max_minutes`);
 
 Evaluation: each run's saved actor and two baselines (the hand-written `hunting` pursuit and the current default
 `pretrained` pursuit) fly episodes 0..eval_episodes-1 of `eval_seed` (test seeds, never used by training or
-selection) against every suite member at every ratio (`policies.enemies.suite.fly_suite`). Counts are pooled over
-seeds (every seed flies the same episodes, so two arms pair episode by episode); a baseline is deterministic, so
-its flags are tiled over the seeds for pairing and its rate is given on its own episodes. The worst case of a
-policy at a ratio is the member it captures least often. A paired step (`PAIRS`, exact McNemar,
-`sim.evaluate.paired_capture`) compares two policies on the member that is the worst case of the pair (the lower of
-the two rates lowest; ties: the lower sum). Runs and their evaluations are cached in `runs_dir` (a run whose
+selection) against every suite member at every ratio (`policies.enemies.suite.fly_suite`). Rates are pooled over
+seeds (every seed flies the same episodes); a baseline is deterministic and flies them once. The worst case of a
+policy at a ratio is the member it captures least often. A paired step (`PAIRS`) compares two policies on the
+member that is the worst case of the pair (the lower of the two rates lowest; ties: the lower sum) with an exact
+test stratified by episode (`sim.evaluate.paired_capture_over_seeds`: under the null every run of the two is
+exchangeable on each episode; with one run each it is McNemar's). Pooling the runs' episodes into one McNemar test
+instead would count each episode once per seed as if the seeds flew other episodes, and overstate the
+significance. Runs and their evaluations are cached in `runs_dir` (a run whose
 config matches and that finished is not trained again; an evaluation whose settings and checkpoint bytes match is
 not flown again), so the experiment resumes where it stopped, and two invocations with disjoint `--arms` may share
 one `runs_dir`.
 
 Measured (2026-12-20, 2-core AMD EPYC, 20 min per run, 200 episodes per cell; docs/experiments/ablation_seed0/ and
 docs/notebook/2026-12-20-ablation.md): every arm's worst case is the planning attacker, 4-17% at ratio 1.4 and
-0-4% at 2-4. Over seeds 0-1, GA-TD3 beats GM-TD3 on it (p = 0.013 at 1.4), and TD3 is level with GA-TD3.
+0-4% at 2-4. Over seeds 0-1, GA-TD3 beats GM-TD3 on it (p = 0.0096 at 1.4), and TD3 is level with GA-TD3.
 
 Writes `ABLATION.md` (tables), `ablation.json` (every count), `ablation_worst_case.png`,
 `ablation_members.png` and `ablation_training.png` into `out_dir`.
@@ -51,7 +53,7 @@ from typing import Callable
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.evaluate import Rate, paired_capture
+from sim.evaluate import Rate, paired_capture_over_seeds
 from sim.world import Outcome
 from policies.enemies.suite import SUITE, fly_suite, member_names
 from logs.metadata import file_sha256
@@ -245,15 +247,19 @@ def _training_record(out: Path) -> dict:
             "stopped_by": meta.get("stopped_by"), "critic": critic, "curve": curve}
 
 
-def _pooled(per_seed: list[dict], member: str, ratio: str, key: str, tile: int = 1) -> np.ndarray:
-    return np.concatenate([np.asarray(f[member][ratio][key], dtype=bool) for f in per_seed] * tile)
+def _pooled(per_seed: list[dict], member: str, ratio: str, key: str) -> np.ndarray:
+    return np.concatenate([np.asarray(f[member][ratio][key], dtype=bool) for f in per_seed])
+
+
+def _runs(per_seed: list[dict], member: str, ratio: str) -> np.ndarray:
+    """[runs, episodes] capture flags (a baseline: one run)."""
+    return np.stack([np.asarray(f[member][ratio]["captured"], dtype=bool) for f in per_seed])
 
 
 def summarise(exp: AblationConfig, flags: dict, training: dict) -> dict:
     """Rates per policy, member and ratio; each policy's worst case per ratio; the paired steps."""
     members = member_names(exp.enemies)
     ratios = [str(r) for r in exp.speed_ratios]
-    n_seeds = len(exp.seeds)
     rates = {p: {m: {r: _rate(_pooled(f, m, r, "captured"), _pooled(f, m, r, "breached")) for r in ratios}
                  for m in members} for p, f in flags.items()}
     worst = {p: {r: min(members, key=lambda m: (rates[p][m][r]["capture"]["rate"], -rates[p][m][r]["breach"]))
@@ -266,9 +272,7 @@ def summarise(exp: AblationConfig, flags: dict, training: dict) -> dict:
         for r in ratios:
             m = min(members, key=lambda m: (min(rates[a][m][r]["capture"]["rate"], rates[b][m][r]["capture"]["rate"]),
                                             rates[a][m][r]["capture"]["rate"] + rates[b][m][r]["capture"]["rate"]))
-            ca = _pooled(flags[a], m, r, "captured", n_seeds if a in exp.baselines else 1)
-            cb = _pooled(flags[b], m, r, "captured", n_seeds if b in exp.baselines else 1)
-            cells[r] = {"member": m, **paired_capture(ca, cb)}
+            cells[r] = {"member": m, **paired_capture_over_seeds(_runs(flags[a], m, r), _runs(flags[b], m, r))}
         paired[f"{a} vs {b}"] = cells
     return {"config": dataclasses.asdict(exp), "members": members, "rates": rates, "worst": worst,
             "paired": paired, "training": {a: [{k: v for k, v in t.items() if k != "curve"} for t in ts]
@@ -337,10 +341,15 @@ def table(exp: AblationConfig, s: dict) -> str:
                   f"({np.mean([c['mc_abs_dev'] for c in critics]):.2f})") if critics else "-"
         cells = [f"{_pct(s['rates'][p][s['worst'][p][r]][r])} ({s['worst'][p][r]})" for r in ratios]
         lines.append(f"| {p} | {wall} | {steps} | {critic} | " + " | ".join(cells) + " |")
-    lines += ["", "## Paired steps (same episodes, on the pair's worst member): only a / only b, exact McNemar p",
+    lines += ["", "## Paired steps (same episodes, on the pair's worst member): the episodes a / b is ahead on, "
+              "exact p",
+              "", "On an episode the policy whose capture rate over its runs is the higher is ahead (with one run "
+              "each: the episodes only a / only b captured; a side with more runs is ahead more often by chance). p: "
+              "exact two-sided test stratified by episode, every run of the two exchangeable on each episode under "
+              "the null (with one run each, McNemar's), which accounts for that.",
               "", "| a vs b | " + " | ".join(f"ratio {r}" for r in ratios) + " |", "|---|" + "---|" * len(ratios)]
     for name, cells in s["paired"].items():
-        row = [f"{c['only_a']} / {c['only_b']} (p = {c['mcnemar_p']:.2g}; {c['member']})" for c in cells.values()]
+        row = [f"{c['ahead_a']} / {c['ahead_b']} (p = {c['p']:.2g}; {c['member']})" for c in cells.values()]
         lines.append(f"| {name} | " + " | ".join(row) + " |")
     for r in ratios:
         lines += ["", f"## Every member at ratio {r} (capture [95% CI])", "",

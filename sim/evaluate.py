@@ -161,6 +161,34 @@ def paired_capture(captured_a: np.ndarray, captured_b: np.ndarray) -> dict:
             "neither": int((~a & ~b).sum()), "mcnemar_p": float(p)}
 
 
+def paired_capture_over_seeds(captured_a: np.ndarray, captured_b: np.ndarray) -> dict:
+    """Two pursuits flown on the same N episodes, each by one or more runs (seeds): [S_a, N] and [S_b, N] flags.
+    The runs of one pursuit share the episodes, so their flags are not independent samples: pooling them into one
+    McNemar test would overstate the significance. The test here is exact and stratified by episode: under the
+    null hypothesis the S_a + S_b runs are exchangeable on each episode, so of its c captures the number that fall
+    to a is hypergeometric (S_a + S_b runs, c captures, S_a drawn); the statistic is a's captures summed over the
+    episodes, its null distribution the convolution of those, and p the two-sided tail (twice the smaller, at most
+    1). With one run each it is McNemar's exact test (`paired_capture`). Also returned: the episodes on which a's
+    capture rate over its runs is above b's (`ahead_a`) and below (`ahead_b`)."""
+    a = np.atleast_2d(np.asarray(captured_a, bool))
+    b = np.atleast_2d(np.asarray(captured_b, bool))
+    if a.shape[1] != b.shape[1]:
+        raise ValueError(f"paired outcomes need the same episodes: {a.shape[1]} vs {b.shape[1]}")
+    n_a, n_b = a.shape[0], b.shape[0]
+    diff = a.mean(axis=0) - b.mean(axis=0)
+    null = np.ones(1)                                   # P(a's captures so far = k), k = 0, 1, ...
+    for c in (a.sum(axis=0) + b.sum(axis=0)).tolist():
+        if 0 < c < n_a + n_b:                            # an episode all or none captured says nothing
+            k = np.arange(min(c, n_a) + 1)
+            pmf = np.array([math.comb(n_a, i) * math.comb(n_b, c - i) for i in k], float) / math.comb(n_a + n_b, c)
+            null = np.convolve(null, pmf)
+    offset = int(sum(min(c, n_a) for c in (a.sum(axis=0) + b.sum(axis=0)).tolist() if c == n_a + n_b))
+    x = int(a.sum()) - offset                             # a's captures on the informative episodes
+    p = min(1.0, 2 * min(null[:x + 1].sum(), null[x:].sum())) if len(null) > 1 else 1.0
+    return {"episodes": int(a.shape[1]), "runs_a": int(n_a), "runs_b": int(n_b),
+            "ahead_a": int((diff > 0).sum()), "ahead_b": int((diff < 0).sum()), "p": float(p)}
+
+
 def evaluate(cfg: ScenarioConfig, pursuers: Policy, evader: Policy, episodes: int, seed: int,
              batch_size: int = 500,
              progress: Callable[[int], None] | None = None, *, air: AirRanges | None = None) -> EvalReport:

@@ -115,10 +115,10 @@ def test_tiny_ablation_tables_what_the_episodes_say(tiny, tmp_path):
             lowest = min(v.mean() for v in pooled.values())
             assert pooled[s["worst"][arm][r]].mean() == lowest
     for r, cell in s["paired"]["ga-td3 vs td3"].items():
-        a = np.concatenate([f[cell["member"]][r]["captured"] for f in flags["ga-td3"]]).astype(bool)
-        b = np.concatenate([f[cell["member"]][r]["captured"] for f in flags["td3"]]).astype(bool)
-        assert (cell["only_a"], cell["only_b"], cell["both"]) == (int((a & ~b).sum()), int((~a & b).sum()),
-                                                                  int((a & b).sum()))
+        # per episode, the mean capture over the two seeds of each arm
+        a = np.mean([f[cell["member"]][r]["captured"] for f in flags["ga-td3"]], axis=0)
+        b = np.mean([f[cell["member"]][r]["captured"] for f in flags["td3"]], axis=0)
+        assert (cell["ahead_a"], cell["ahead_b"], cell["runs_a"]) == (int((a > b).sum()), int((a < b).sum()), 2)
     assert all(s["rates"]["hunting"][m][r]["capture"]["episodes"] == 6 for m in s["members"] for r in ("1.4", "3.0"))
     assert [t["stopped_by"] for t in s["training"]["td3"]] == ["env_steps", "env_steps"]
 
