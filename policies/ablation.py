@@ -229,8 +229,8 @@ def run_ablation(exp: AblationConfig, log: Callable[[str], None] = print) -> Pat
 
 def _training_record(out: Path) -> dict:
     """Wall time, world steps and how the run stopped (its checkpoint), and the curve of capture at ratio 1.4
-    against the scripted enemy over wall time: validation episodes for the GM family, the training episodes
-    for IPPO (it has no periodic held-out evaluation)."""
+    against the scripted enemy over wall time: validation episodes for the GM family (the `+suite` arms': half
+    of them against the attackers), the training episodes for IPPO (it has no periodic held-out evaluation)."""
     from policies import checkpoint as ckpt
     meta = ckpt.load(out / "pursuer.pt", kind="actor").get("meta", {})
     curve, critic = [], None
