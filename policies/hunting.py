@@ -83,19 +83,27 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     actions = scripted.pursuers(world.replace(alive=alive_rest).read_only(), cfg)
     # the hunter: lead pursuit
     sub = world.index(rows)
-    pos = sub.pos_m[:, :U]
-    enemy = sub.pos_m[:, -1]
-    dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
-    lead = lead_point(enemy, velocity_enu(sub.speed_m_s[:, -1], sub.heading_rad[:, -1]), dist, cfg)
-    desired = keep_inside(cfg, pos, avoid_nfz(sub, pos, unit(lead - pos)))
-    heading = np.zeros(sub.heading_rad.shape)
-    heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
-    speed = np.zeros(sub.heading_rad.shape)
-    speed[:, :U] = np.where(nfz_brake(sub, pos, sub.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
-                            cfg.pursuer_speed_max_m_s)
-    chase = steer(sub, cfg, heading, speed)
+    chase = lead_pursuit(sub, cfg)
     hunt_sub = hunt[rows]
     out = actions[rows]
     out[:, :U][hunt_sub] = chase[:, :U][hunt_sub]
     actions[rows] = out
     return actions
+
+
+def lead_pursuit(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, A, 2]: every pursuer row flies a lead pursuit of the enemy (its position advanced along its velocity by
+    distance / closing speed) at full speed, with the scripted pursuit's NFZ and edge rules; the hunters' flight
+    (here and in `policies.guard_ring`)."""
+    U = world.n_pursuer_slots
+    pos = world.pos_m[:, :U]
+    enemy = world.pos_m[:, -1]
+    dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
+    lead = lead_point(enemy, velocity_enu(world.speed_m_s[:, -1], world.heading_rad[:, -1]), dist, cfg)
+    desired = keep_inside(cfg, pos, avoid_nfz(world, pos, unit(lead - pos)))
+    heading = np.zeros(world.heading_rad.shape)
+    heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
+    speed = np.zeros(world.heading_rad.shape)
+    speed[:, :U] = np.where(nfz_brake(world, pos, world.heading_rad[:, :U]), cfg.pursuer_speed_min_m_s,
+                            cfg.pursuer_speed_max_m_s)
+    return steer(world, cfg, heading, speed)

@@ -4,6 +4,8 @@ Specs:
 - `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
 - `hunting` (pursuers only): the scripted pursuit with a hunter sent after an enemy that stands off
   (`policies.hunting.pursuers`);
+- `guard` (pursuers only): a full, even ring round the PA that nobody leaves, hunters from the fourth pursuer on
+  (`policies.guard_ring.pursuers`);
 - `planning`, `feinting` (enemy only): reference attackers of our own (`policies.enemies.ATTACKERS`): one that
   re-plans its approach to the PA edge every step by its time advantage over the pursuers' reach, one that threatens
   a side and attacks the far one; each load is a fresh policy (they keep a little state per episode);
@@ -81,7 +83,7 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
             raise PolicySpecError(f"policy checkpoint {path} does not exist")
         from policies.checkpoint import load_actor_policy
         return load_actor_policy(path, cfg, safety=safety)   # an actor policy keeps its actor visible (training)
-    from policies.residual import BASES       # the named pursuits: 'scripted', 'hunting'
+    from policies.residual import BASES       # the named pursuits: 'scripted', 'hunting', 'guard'
     if spec == "scripted" and side == "evader":
         from policies import scripted
         policy = scripted.evader
@@ -92,7 +94,7 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     elif ":" in spec:
         policy = _import_callable(spec)
     else:
-        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'planning', 'feinting', "
+        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'guard', 'planning', 'feinting', "
                               f"'pretrained', a checkpoint path nor 'module:function'")
     if safety:
         from policies.safety import shielded

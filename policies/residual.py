@@ -4,16 +4,18 @@ A residual actor's action is clip(base / limits + residual_scale x actor, -1, 1)
 actor flies its base exactly. The base is named in the training config (`residual_base`) and in the checkpoint, so
 a checkpoint always flies on the base it was trained on:
 - `scripted`: the guard-and-intercept pursuit of `policies.scripted.pursuers`;
-- `hunting`: the same with a hunter sent after an enemy that stands off (`policies.hunting.pursuers`).
+- `hunting`: the same with a hunter sent after an enemy that stands off (`policies.hunting.pursuers`);
+- `guard`: a full ring that nobody leaves, hunters from the fourth pursuer on (`policies.guard_ring.pursuers`).
 """
 
 from __future__ import annotations
 
 from typing import Callable
 
-from policies import hunting, scripted
+from policies import guard_ring, hunting, scripted
 
-BASES: dict[str, Callable] = {"scripted": scripted.pursuers, "hunting": hunting.pursuers}
+BASES: dict[str, Callable] = {"scripted": scripted.pursuers, "hunting": hunting.pursuers,
+                              "guard": guard_ring.pursuers}
 
 
 def base_pursuit(name: str) -> Callable:

@@ -267,8 +267,13 @@ def lead_point(enemy: np.ndarray, enemy_vel: np.ndarray, dist: np.ndarray, cfg: 
     return enemy[:, None] + enemy_vel[:, None] * (dist / closing)[..., None]
 
 
-def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
+def pursuers(world: World, cfg: ScenarioConfig, full_ring: bool = False, engage_s_x_ratio: float | None = None,
+             close_m: float | None = None) -> np.ndarray:
+    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero. The keywords (defaults: `_P`'s) are the
+    guarding pursuit's (`policies.guard_ring`): `full_ring` posts all round the PA (`sim.guard.guard_posts`),
+    `engage_s_x_ratio` 0 sends nobody to intercept, and only a pursuer within `close_m` of the enemy chases it."""
+    engage_s_x_ratio = _P["engage_s_x_ratio"] if engage_s_x_ratio is None else engage_s_x_ratio
+    close_m = _P["close_m"] if close_m is None else close_m
     U = world.n_pursuer_slots
     pos = world.pos_m[:, :U]
     alive = world.alive[:, :U]
@@ -281,7 +286,7 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     # --- guard posts on a ring around the PA (sim.guard), and the team size
     n = alive.sum(axis=1, keepdims=True)                                             # [B, 1]
     nf = np.maximum(n, 1).astype(float)
-    post = guard_posts(world, cfg)
+    post = guard_posts(world, cfg, full_ring)
 
     # --- intercept: earliest point of the enemy's predicted paths this pursuer reaches first
     t = np.linspace(0.0, _P["horizon_s"], 21, dtype=np.float32)[1:]                  # [T]
@@ -302,14 +307,14 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     icpt_t = np.where(use_v, ip_t[:, 0], ip_t[:, 1])
     can_any = can.any(axis=1)
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)                             # [B, U]
-    engage_s = _P["engage_s_x_ratio"] * v_p / v_e                                    # shorter for a faster enemy
-    engage = can_any & (icpt_t < engage_s) | (dist < _P["close_m"])
+    engage_s = engage_s_x_ratio * v_p / v_e                                    # shorter for a faster enemy
+    engage = can_any & (icpt_t < engage_s) | (dist < close_m)
     # at most `max_engage` pursuers leave their posts: the ones with the earliest intercept
     order = np.argsort(np.where(engage, icpt_t + dist * 1e-3, np.inf), axis=1, kind="stable")
     erank = np.argsort(order, axis=1, kind="stable")
     max_eng = np.maximum(np.ceil(nf * _P["engage_frac"]), 1)
-    engage &= (erank < max_eng) | (dist < _P["close_m"])
-    lead = np.where((dist < _P["close_m"])[..., None], lead_point(enemy, e_vel, dist, cfg), intercept)
+    engage &= (erank < max_eng) | (dist < close_m)
+    lead = np.where((dist < close_m)[..., None], lead_point(enemy, e_vel, dist, cfg), intercept)
     target = np.where(engage[..., None], lead, post)
 
     to_target = target - pos

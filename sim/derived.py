@@ -8,7 +8,8 @@ module that owns a table fills it with its own arithmetic on first use:
 
 - `speed_limits[n_agents]`: ([A] min, [A] max) speed, pursuers first, the enemy last (sim.world.speed_limits)
 - `chord_table[U]`: [U + 1, U + 1] d_expect_ij by (slots on the circle, slot gap) (sim.encircle.chord_table)
-- `guard_post_tables[U]`: the guard posts by team size and rotation, and their penalty (sim.guard._post_tables)
+- `guard_post_tables[U]` (`[(U, True)]` for the full ring): the guard posts by team size and rotation, and their
+  penalty (sim.guard._post_tables)
 - `reward_weights[U]`: [4, U + 1] per-agent reward weights (sim.rewards._weights)
 
 The entry is keyed by the config object's id and dropped when the config is collected, so two equal configs

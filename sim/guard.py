@@ -43,8 +43,10 @@ POST_SPACING_PER_RATIO_RAD = 0.37
 POST_SPACING_MAX_RAD = 0.6
 
 
-def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, U, 2] ENU guard post of each pursuer slot (m); dead or absent slots get a post too (ignore it)."""
+def guard_posts(world: World, cfg: ScenarioConfig, full_ring: bool = False) -> np.ndarray:
+    """[B, U, 2] ENU guard post of each pursuer slot (m); dead or absent slots get a post too (ignore it).
+    `full_ring`: the posts 2 pi / n apart, an even ring all round the PA (still turned to put one post on the
+    enemy's bearing), instead of the capped spacing; the guarding pursuit's (`policies.guard_ring`)."""
     U = world.n_pursuer_slots
     B = world.batch_size
     alive = world.alive[:, :U]
@@ -65,7 +67,7 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     # match pursuers to posts: cyclic rotations of the angular order around the PA, least squared angle error
     bearing = wrap_pi_fast(polar[:, :U] - phi_e)                                     # [B, U]
     rank = np.where(alive, bearing, np.inf).argsort(axis=1, kind="stable").argsort(axis=1, kind="stable")
-    posts, penalty = _post_tables(cfg, U)
+    posts, penalty = _post_tables(cfg, U, full_ring)
     cand = rank + n * (U * U)
     ang = posts.reshape(-1)[cand[None] + _rotation_starts(U)]                        # [S, B, U] post angle
     error = wrap_pi_fast(bearing[None] - ang)
@@ -81,17 +83,19 @@ def guard_posts(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return out
 
 
-def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per team size n = 0..U (0 planned as 1), read-only, in sim.derived:
+def _post_tables(cfg: ScenarioConfig, U: int, full_ring: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Per team size n = 0..U (0 planned as 1), read-only, in sim.derived (keyed by U, and (U, True) for a full ring):
     [U + 1, S, U] the post angle (relative to the enemy's bearing from the PA) of the pursuer of angular rank r
     under rotation s, post_rel[(r + s) % n]; [S, U + 1] the cost penalty of rotation s, inf for s >= n."""
     cache = derived(cfg).guard_post_tables
-    if U not in cache:
+    key = (U, True) if full_ring else U
+    if key not in cache:
         ratio = cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s
         n = np.maximum(np.arange(U + 1), 1)[:, None]                                 # [U + 1, 1]
         nf = n.astype(float)
         k = np.arange(U)
-        spacing = np.minimum(min(POST_SPACING_PER_RATIO_RAD * ratio, POST_SPACING_MAX_RAD), 2 * np.pi / nf)
+        capped = np.inf if full_ring else min(POST_SPACING_PER_RATIO_RAD * ratio, POST_SPACING_MAX_RAD)
+        spacing = np.minimum(capped, 2 * np.pi / nf)
         # post angles relative to the enemy's bearing, in angular order (less than one turn): centred, and an even team
         # shifted half a spacing so that one post is at 0 (entries k >= n are never read)
         post_rel = spacing * (k - (nf - 1) / 2) + np.where(n % 2 == 0, spacing / 2, 0.0)   # [U + 1, U]
@@ -99,8 +103,8 @@ def _post_tables(cfg: ScenarioConfig, U: int) -> tuple[np.ndarray, np.ndarray]:
         posts = np.take_along_axis(post_rel, index.reshape(U + 1, -1), axis=1).reshape(U + 1, U, U)
         penalty = np.where(k[:, None] < n[None, :, 0], 0.0, np.inf)                  # [S, U + 1]
         posts.flags.writeable = penalty.flags.writeable = False
-        cache[U] = posts, penalty
-    return cache[U]
+        cache[key] = posts, penalty
+    return cache[key]
 
 
 @functools.lru_cache(maxsize=64)

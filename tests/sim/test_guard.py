@@ -12,14 +12,15 @@ from sim.world import build_world
 PA = np.array([250.0, 250.0])
 
 
-def _posts(n_pursuers: int, ratio: float, enemy_bearing_rad: float = 0.0, enemy_dist_m: float = 200.0):
+def _posts(n_pursuers: int, ratio: float, enemy_bearing_rad: float = 0.0, enemy_dist_m: float = 200.0,
+           full_ring: bool = False):
     cfg = ScenarioConfig(n_nfz=0, speed_ratio=ratio)
     # pursuers on a 60 m circle round the PA, spread round the enemy's side in angular order
     angles = enemy_bearing_rad + np.linspace(-1.0, 1.0, n_pursuers)
     pursuers = PA + 60.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
     enemy = PA + enemy_dist_m * np.array([math.cos(enemy_bearing_rad), math.sin(enemy_bearing_rad)])
     world = build_world(cfg, pursuers, 2.0, 0.0, enemy, 2.0, math.pi, PA)
-    posts = guard.guard_posts(world, cfg)[0, :n_pursuers]
+    posts = guard.guard_posts(world, cfg, full_ring)[0, :n_pursuers]
     rel = posts - PA
     bearing = np.arctan2(rel[:, 1], rel[:, 0]) - enemy_bearing_rad
     return cfg, np.hypot(rel[:, 0], rel[:, 1]), (bearing + np.pi) % (2 * np.pi) - np.pi
@@ -56,3 +57,23 @@ def test_full_ring_when_the_spacing_would_overlap():
     assert np.allclose(np.diff(np.sort(posts[10, 0, :10])), guard.POST_SPACING_MAX_RAD)
     eleven = np.sort(posts[11, 0])
     assert np.allclose(np.diff(eleven), 2 * math.pi / 11) and eleven[-1] - eleven[0] < 2 * math.pi
+
+
+def _gaps(bearing: np.ndarray) -> np.ndarray:
+    """The angles between neighbouring posts all round the PA (rad), summing to 2 pi."""
+    b = np.sort(bearing % (2 * math.pi))
+    return np.append(np.diff(b), 2 * math.pi - (b[-1] - b[0]))
+
+
+@pytest.mark.parametrize("n_pursuers", [2, 3, 4, 5, 6])
+@pytest.mark.parametrize("ratio", [1.4, 4.0])
+def test_full_ring_is_even_all_round_with_a_post_on_the_enemy_line(n_pursuers, ratio):
+    # the guarding pursuit's ring (policies.guard_ring): 2 pi / n apart whatever the ratio, on the same radius
+    cfg, radius, bearing = _posts(n_pursuers, ratio, enemy_bearing_rad=-2.0, full_ring=True)
+    _, capped_radius, capped = _posts(n_pursuers, ratio, enemy_bearing_rad=-2.0)
+    assert np.min(np.abs(bearing)) == pytest.approx(0.0, abs=1e-9)
+    assert np.allclose(_gaps(bearing), 2 * math.pi / n_pursuers)
+    assert np.allclose(radius, capped_radius)
+    # the capped arc leaves a wider gap behind the team, and its table is a different one
+    assert _gaps(capped).max() > 2 * math.pi / n_pursuers + 0.1
+    assert guard._post_tables(cfg, 6) is not guard._post_tables(cfg, 6, full_ring=True)

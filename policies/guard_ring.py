@@ -1,0 +1,61 @@
+"""The guarding pursuit: a full, even ring round the PA that nobody leaves, and hunters from the fourth pursuer on
+(project choice, not in the paper). Spec: `--pursuers guard` (or `policies.guard_ring:pursuers`).
+
+Why: every other pursuit we have sends pursuers out of an arc of posts on the enemy's side to intercept it, and
+leaves the far side of the PA open. The planning attacker (`policies.enemies.planning`) goes round to the gap: at
+ratio 1.4 it breaches in 93% of the episodes against `hunting` (docs/RESULTS.md, the suite). A ring with its posts
+2 pi / n apart all round the PA, each pursuer holding its post, leaves it no path it can fly before a pursuer is
+there: on the tuning seed 3000 (100 episodes, ratio 1.4, 3-6 pursuers) the full ring alone was breached by no member
+of the suite (the scripted ring: planning 94% breaches), but caught the planning attacker in none of the episodes
+either (it waits outside, to the time limit).
+
+The rule (batched, no loop over worlds, no state):
+- the ring: the first `RING_TEAM` alive pursuers by slot, on the posts of `sim.guard.guard_posts(full_ring=True)`
+  (PA radius + half the enemy's distance outside it / speed ratio, 3-25 m outside the edge, one post on the
+  enemy's bearing), flown by the scripted pursuit's post-keeping with nobody sent to intercept; a ring pursuer
+  chases only an enemy within `CLOSE_M`;
+- the hunters: every alive pursuer after those, from the start, flying a lead pursuit (`policies.hunting`).
+  Chosen by slot, not by distance: with "the nearest to the enemy" the sets swapped as the enemy moved and the
+  ring was never formed (seed 3000, ratio 1.4, planning: capture 19%, breach 60%; by slot 15% and 4%).
+
+Tuning (seed 3000, 100 episodes, ratio 1.4): a ring of 3 with hunters caught the planning attacker in 15% of the
+episodes (ring of 2: 15% with 74% breaches before the hunters were chosen by slot; ring of 4: 6%); the feinting one
+in 29% (5% breaches). At ratio 2 and above the ring does not hold: planning breached 99-100% with or without
+hunters (the full ring of every pursuer 91%, 5-16 m outside the edge 90-99%). Held-out figures: docs/RESULTS.md.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim.config import ScenarioConfig
+from sim.world import World
+from policies import scripted
+from policies.hunting import lead_pursuit
+
+RING_TEAM = 3        # alive pursuers that hold the ring; the rest hunt
+CLOSE_M = 12.0       # a ring pursuer chases an enemy this close (m), else it holds its post
+
+
+def hunters(world: World) -> np.ndarray:
+    """[B, U] True for the pursuers that hunt: the alive ones after the first RING_TEAM alive by slot."""
+    alive = world.alive[:, :world.n_pursuer_slots]
+    return alive & (np.cumsum(alive, axis=1) > RING_TEAM)
+
+
+def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
+    U = world.n_pursuer_slots
+    hunt = hunters(world)
+    ring_alive = world.alive.copy()
+    ring_alive[:, :U] &= ~hunt
+    # the ring plans without the hunters (each world's actions depend on that world alone)
+    actions = scripted.pursuers(world.replace(alive=ring_alive).read_only(), cfg, full_ring=True,
+                                engage_s_x_ratio=0.0, close_m=CLOSE_M)
+    rows = np.flatnonzero(hunt.any(axis=1))
+    if len(rows):
+        chase = lead_pursuit(world.index(rows), cfg)
+        out = actions[rows]
+        out[:, :U] = np.where(hunt[rows][..., None], chase[:, :U], out[:, :U])
+        actions[rows] = out
+    return actions

@@ -1,0 +1,77 @@
+"""The guarding pursuit (`policies.guard_ring`): who holds the ring and who hunts, that the ring holds its posts, and
+that it keeps the planning attacker out where the scripted pursuits let it in (same episodes)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from policies import guard_ring, hunting, scripted
+from policies.enemies.planning import PlanningAttacker
+from policies.loader import load_policy
+from sim.config import ScenarioConfig
+from sim.evaluate import run_episodes
+from sim.guard import guard_posts
+from sim.world import Outcome, build_world
+
+PA = np.array([250.0, 250.0])
+
+
+def _world(n_pursuers: int, alive=None):
+    cfg = ScenarioConfig(n_nfz=0, speed_ratio=1.4)
+    angles = np.linspace(0.0, 2.0, n_pursuers)
+    pursuers = PA + 60.0 * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    world = build_world(cfg, pursuers, 2.0, 0.0, PA + np.array([-200.0, 0.0]), 3.0, 0.0, PA)
+    if alive is not None:
+        a = world.alive.copy()
+        a[0, :len(alive)] = alive
+        world = world.replace(alive=a)
+    return cfg, world
+
+
+@pytest.mark.parametrize("n_pursuers, hunters", [(3, []), (4, [3]), (6, [3, 4, 5])])
+def test_the_first_three_alive_hold_the_ring_the_rest_hunt(n_pursuers, hunters):
+    _, world = _world(n_pursuers)
+    assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == hunters
+
+
+def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot():
+    # slot 1 lost: 0, 2, 3 hold the ring, 4 and 5 hunt, wherever the enemy is
+    _, world = _world(6, alive=[True, False, True, True, True, True])
+    assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == [4, 5]
+
+
+def test_hunters_fly_the_lead_pursuit_and_the_ring_heads_for_the_full_ring_posts():
+    cfg, world = _world(5)
+    actions = guard_ring.pursuers(world.read_only(), cfg)
+    chase = hunting.lead_pursuit(world, cfg)
+    assert np.array_equal(actions[0, 3:5], chase[0, 3:5])
+    ring_alive = world.alive.copy()
+    ring_alive[0, 3:5] = False
+    ring_world = world.replace(alive=ring_alive)
+    ring = scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
+                             close_m=guard_ring.CLOSE_M)
+    assert np.array_equal(actions[0, :3], ring[0, :3])
+    # the three ring posts are 2 pi / 3 apart (the capped arc would be 0.52 rad apart at this ratio)
+    posts = guard_posts(ring_world, cfg, full_ring=True)[0, :3] - PA
+    bearings = np.sort(np.arctan2(posts[:, 1], posts[:, 0]))
+    assert np.allclose(np.diff(bearings), 2 * math.pi / 3)
+    assert np.all(actions[0, -1] == 0.0)
+
+
+def test_loaded_by_name_as_a_pursuit_only():
+    cfg = ScenarioConfig()
+    assert load_policy("guard", cfg, "pursuers") is guard_ring.pursuers
+    with pytest.raises(ValueError, match="pursuit"):
+        load_policy("guard", cfg, "evader")
+
+
+def test_keeps_the_planning_attacker_out_where_the_hunting_pursuit_lets_it_in():
+    # tuning seed 3000, episodes 0-7 at ratio 1.4 (3-6 pursuers, 6 NFZs): the planning attacker breaches against
+    # `hunting` in most of them and against the guarding ring in none
+    cfg = ScenarioConfig(speed_ratio=1.4)
+    guard = run_episodes(cfg, guard_ring.pursuers, PlanningAttacker(), 8, 3000, batch_size=8)["outcome"]
+    hunt = run_episodes(cfg, hunting.pursuers, PlanningAttacker(), 8, 3000, batch_size=8)["outcome"]
+    assert not np.any(guard == Outcome.BREACHED)
+    assert np.sum(hunt == Outcome.BREACHED) >= 5
+    assert set(np.unique(guard)) <= {Outcome.CAPTURED, Outcome.TIMEOUT, Outcome.EVADER_LOST}
