@@ -50,6 +50,7 @@ SLACK_S = 1.5
 NEAR_WEIGHT = 1.0                      # per second short of SLACK_S
 TIME_COST_PER_S = 0.002
 HYSTERESIS = 0.05
+BLOCK_WORLDS = 32                      # worlds scored at a time (`choose`)
 
 # the plan each episode carries: leg-1 heading (rad, ENU), leg-1 time left (s), entry index; no plan yet: entry -1
 PLAN_DEFAULT = np.array([0.0, 0.0, -1.0])
@@ -92,7 +93,21 @@ def choose(world: World, cfg: ScenarioConfig, plan: np.ndarray, fresh: np.ndarra
            entry_ok: np.ndarray | None = None) -> dict:
     """Score every candidate path (module docstring) and pick one per world. Returns [B] arrays: `heading_rad`
     and `tau_s` (leg 1; tau 0: straight at the entry point), `entry` (index) and `entry_rad` (its bearing),
-    `score`, `advantage` (the time advantage), `near_margin_s`, `kept` (the current plan carried on)."""
+    `score`, `advantage` (the time advantage), `near_margin_s`, `kept` (the current plan carried on).
+    Scored BLOCK_WORLDS worlds at a time: each world's choice depends on that world alone, and the candidates'
+    arrays of a block ([block, 50 x 9, U] float32) stay in the CPU's cache, where those of 256 worlds do not."""
+    B = world.batch_size
+    if B <= BLOCK_WORLDS:
+        return _choose(world, cfg, plan, fresh, entry_ok)
+    blocks = [slice(i, i + BLOCK_WORLDS) for i in range(0, B, BLOCK_WORLDS)]
+    parts = [_choose(world.index(b), cfg, plan[b], np.asarray(fresh)[b],
+                     None if entry_ok is None else np.asarray(entry_ok)[b]) for b in blocks]
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def _choose(world: World, cfg: ScenarioConfig, plan: np.ndarray, fresh: np.ndarray,
+            entry_ok: np.ndarray | None) -> dict:
+    """`choose` for one block of worlds."""
     B = world.batch_size
     reach = Pursuers.of(world, cfg)
     plan = np.asarray(plan, dtype=np.float64)

@@ -1,5 +1,6 @@
-"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout, train), each against a reference measured in the
-same run. Each target's code is a module of swarm/bench/; this module only dispatches, importing lazily."""
+"""`swarm bench TARGET`: performance figures (sim, sitl, log, bridge, rollout, train, enemies), each against a
+reference measured in the same run. Each target's code is a module of swarm/bench/; this module only dispatches,
+importing lazily."""
 
 from __future__ import annotations
 
@@ -14,12 +15,14 @@ TARGETS = {
     "bridge": ("swarm.bench.bridge", "run_bench_bridge"),
     "rollout": ("swarm.bench.rollout", "run_bench_rollout"),   # the batch-invariant actor forward vs the old one
     "train": ("swarm.bench.train", "run_bench_train"),       # the FastTD3 learner vs the world's own step rate
+    "enemies": ("swarm.bench.enemies", "run_bench_enemies"),  # one step of each reference enemy vs the world's
 }
 TAKES_ARGS = {"train"}      # targets whose function takes the parsed arguments (their options below)
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge | rollout | train)",
+    p = subparsers.add_parser("bench", help="measure performance (sim | sitl | log | bridge | rollout | train | "
+                                            "enemies)",
                               description="Run one benchmark and print its figures (or JSON with --json).")
     p.add_argument("target", choices=sorted(TARGETS), help="what to measure")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
