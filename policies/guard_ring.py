@@ -1,5 +1,6 @@
-"""The guarding pursuit: a full, even ring round the PA that nobody leaves, and hunters from the fourth pursuer on
-(project choice, not in the paper). Spec: `--pursuers guard` (or `policies.guard_ring:pursuers`).
+"""The guarding pursuit: a full, even ring round the PA that nobody leaves, and hunters from the fourth pursuer on,
+up to speed ratio GUARD_MAX_RATIO; above it the hunting pursuit (`policies.hunting`), since the ring does not hold a
+faster enemy (project choice, not in the paper). Spec: `--pursuers guard` (or `policies.guard_ring:pursuers`).
 
 Why: every other pursuit we have sends pursuers out of an arc of posts on the enemy's side to intercept it, and
 leaves the far side of the PA open. The planning attacker (`policies.enemies.planning`) goes round to the gap: at
@@ -20,8 +21,11 @@ The rule (batched, no loop over worlds, no state):
 
 Tuning (seed 3000, 100 episodes, ratio 1.4): a ring of 3 with hunters caught the planning attacker in 15% of the
 episodes (ring of 2: 15% with 74% breaches before the hunters were chosen by slot; ring of 4: 6%); the feinting one
-in 29% (5% breaches). At ratio 2 and above the ring does not hold: planning breached 99-100% with or without
-hunters (the full ring of every pursuer 91%, 5-16 m outside the edge 90-99%). Held-out figures: docs/RESULTS.md.
+in 29% (5% breaches), the scripted enemy in 91% (4%; `hunting` 98%). At ratio 2 the ring does not hold: the planning
+attacker breached it in 99% of the episodes with or without hunters (the full ring of every pursuer 91%, 5-16 m
+outside the edge 90-99%), the scripted enemy in 87% (`hunting`: 0-2% against the scripted enemy at every ratio).
+Above GUARD_MAX_RATIO the rule is therefore the hunting pursuit's, action for action (`ring_and_hunters` is the
+rule itself at any ratio). Held-out figures: docs/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -30,9 +34,10 @@ import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.world import World
-from policies import scripted
+from policies import hunting, scripted
 from policies.hunting import lead_pursuit
 
+GUARD_MAX_RATIO = 1.5   # enemy / pursuer max speed up to which the ring flies (tuned at 1.4 and 2 only)
 RING_TEAM = 3        # alive pursuers that hold the ring; the rest hunt
 CLOSE_M = 12.0       # a ring pursuer chases an enemy this close (m), else it holds its post
 
@@ -44,7 +49,15 @@ def hunters(world: World) -> np.ndarray:
 
 
 def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero."""
+    """[B, A, 2]: the pursuer rows are meaningful; the last row is zero. The ring and hunters up to
+    GUARD_MAX_RATIO, the hunting pursuit above it."""
+    if cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s > GUARD_MAX_RATIO:
+        return hunting.pursuers(world, cfg)
+    return ring_and_hunters(world, cfg)
+
+
+def ring_and_hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, A, 2]: the ring and the hunters (module docstring), at any ratio."""
     U = world.n_pursuer_slots
     hunt = hunters(world)
     ring_alive = world.alive.copy()

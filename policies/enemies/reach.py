@@ -70,19 +70,38 @@ class Pursuers:
     def arrival_own_s(self, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
         """[B, ..., U] T_j(q_j) for points [B, ..., U] whose last axis is the pursuer's own (or 1: shared)."""
         nd = qx.ndim - 1
+        # the same operations in the same order as the plain expressions in the comments, written into a few
+        # buffers (these are the planners' biggest arrays; fresh temporaries cost more than the arithmetic)
         dx = qx - self._shape(self.x_m, nd)
         dy = qy - self._shape(self.y_m, nd)
-        d = np.sqrt(dx * dx + dy * dy)
+        d = dx * dx
+        d += dy * dy
+        np.sqrt(d, out=d)                                       # d = sqrt(dx^2 + dy^2)
         r = self.capture_radius_m
-        inv_d = 1.0 / np.maximum(d, 1e-6)
+        inv_d = np.maximum(d, 1e-6)
+        np.divide(1.0, inv_d, out=inv_d)                        # 1 / max(d, 1e-6)
         # how far the pursuer's heading is off its bearing to q, less the capture disc's half-angle: the angles
         # from their cosine and sine by (1 - cos) pi / 2 and the sine itself (within 0.33 rad and 0.58 rad; this is
         # the planners' inner loop, where arccos and arcsin cost more than everything else together)
-        cos_off = (dx * self._shape(self.cos_h, nd) + dy * self._shape(self.sin_h, nd)) * inv_d
-        off = (1.0 - cos_off) * (np.pi / 2) - np.minimum(r * inv_d, 1.0)
-        t = np.maximum(d - r, 0.0) / self.speed_max_m_s
-        t += self.turn_s_per_rad * np.maximum(off, 0.0) + self._shape(self.accel_loss_s, nd)
-        return np.where(d <= r, 0.0, t)
+        dx *= self._shape(self.cos_h, nd)
+        dy *= self._shape(self.sin_h, nd)
+        off = dx
+        off += dy
+        off *= inv_d                                            # cos_off = (dx cos + dy sin) / d
+        np.subtract(1.0, off, out=off)
+        off *= np.pi / 2
+        inv_d *= r
+        np.minimum(inv_d, 1.0, out=inv_d)
+        off -= inv_d                                            # (1 - cos_off) pi / 2 - min(r / d, 1)
+        t = d - r
+        np.maximum(t, 0.0, out=t)
+        t /= self.speed_max_m_s                                 # max(d - r, 0) / v_max
+        np.maximum(off, 0.0, out=off)
+        off *= self.turn_s_per_rad
+        off += self._shape(self.accel_loss_s, nd)
+        t += off                                                # + turn x max(off, 0) + accel loss
+        t[d <= r] = 0.0
+        return t
 
     def arrival_s(self, qx: np.ndarray, qy: np.ndarray) -> np.ndarray:
         """[B, ...] T(q) = min_j T_j(q)."""

@@ -10,7 +10,7 @@ from policies import guard_ring, hunting, scripted
 from policies.enemies.planning import PlanningAttacker
 from policies.loader import load_policy
 from sim.config import ScenarioConfig
-from sim.evaluate import run_episodes
+from sim.evaluate import episode_worlds, run_episodes
 from sim.guard import guard_posts
 from sim.world import Outcome, build_world
 
@@ -43,7 +43,7 @@ def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot():
 
 def test_hunters_fly_the_lead_pursuit_and_the_ring_heads_for_the_full_ring_posts():
     cfg, world = _world(5)
-    actions = guard_ring.pursuers(world.read_only(), cfg)
+    actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
     chase = hunting.lead_pursuit(world, cfg)
     assert np.array_equal(actions[0, 3:5], chase[0, 3:5])
     ring_alive = world.alive.copy()
@@ -75,3 +75,11 @@ def test_keeps_the_planning_attacker_out_where_the_hunting_pursuit_lets_it_in():
     assert not np.any(guard == Outcome.BREACHED)
     assert np.sum(hunt == Outcome.BREACHED) >= 5
     assert set(np.unique(guard)) <= {Outcome.CAPTURED, Outcome.TIMEOUT, Outcome.EVADER_LOST}
+
+
+def test_above_the_guard_ratio_it_is_the_hunting_pursuit():
+    cfg = ScenarioConfig(speed_ratio=2.0)
+    world = episode_worlds(cfg, 3000, 0, 6)
+    assert 2.0 > guard_ring.GUARD_MAX_RATIO
+    assert np.array_equal(guard_ring.pursuers(world, cfg), hunting.pursuers(world, cfg))
+    assert not np.array_equal(guard_ring.ring_and_hunters(world, cfg), hunting.pursuers(world, cfg))

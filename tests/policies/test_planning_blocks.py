@@ -38,3 +38,40 @@ def test_bench_enemies_reports_every_enemy_against_the_world_step(capsys):
         assert r["ms_per_step"] > 0 and r["world_steps_per_enemy_step"] > 0
         assert r["world_steps_per_s"] == pytest.approx(4 * 1e3 / r["ms_per_step"])
     assert "x world step" in capsys.readouterr().out
+
+
+def _arrival_plain(reach, qx, qy):
+    """`Pursuers.arrival_own_s` as plain expressions (how it read before it wrote into buffers)."""
+    nd = qx.ndim - 1
+    dx = qx - reach._shape(reach.x_m, nd)
+    dy = qy - reach._shape(reach.y_m, nd)
+    d = np.sqrt(dx * dx + dy * dy)
+    r = reach.capture_radius_m
+    inv_d = 1.0 / np.maximum(d, 1e-6)
+    cos_off = (dx * reach._shape(reach.cos_h, nd) + dy * reach._shape(reach.sin_h, nd)) * inv_d
+    off = (1.0 - cos_off) * (np.pi / 2) - np.minimum(r * inv_d, 1.0)
+    t = np.maximum(d - r, 0.0) / reach.speed_max_m_s
+    t += reach.turn_s_per_rad * np.maximum(off, 0.0) + reach._shape(reach.accel_loss_s, nd)
+    return np.where(d <= r, 0.0, t)
+
+
+@pytest.mark.parametrize("shape", [(7, 1), (7, 5, 6), (7, 4, 3, 1)])
+def test_reach_in_buffers_is_the_plain_formula_bit_for_bit(shape):
+    # points [B, ..., U] (each pursuer its own point) or [B, ..., 1] (shared), around the PA
+    from policies.enemies.reach import Pursuers
+
+    cfg = ScenarioConfig(speed_ratio=1.4, n_pursuers_min=6, n_pursuers_max=6)
+    world = sample_worlds(cfg, np.random.default_rng(2), shape[0])
+    reach = Pursuers.of(world, cfg)
+    rng = np.random.default_rng(3)
+    lead = (shape[0],) + (1,) * (len(shape) - 1)
+    qx = (world.pa_center_m[:, 0].reshape(lead) + rng.uniform(-150, 150, shape)).astype(np.float32)
+    qy = (world.pa_center_m[:, 1].reshape(lead) + rng.uniform(-150, 150, shape)).astype(np.float32)
+    if shape[-1] == 6:                          # some points within capture range of their own pursuer
+        qx[:, 0] = reach.x_m + 3.0
+        qy[:, 0] = reach.y_m
+    got = reach.arrival_own_s(qx, qy)
+    want = _arrival_plain(reach, qx, qy)
+    assert got.dtype == want.dtype == np.float32
+    assert np.array_equal(got, want)
+    assert (got == 0).any() == (shape[-1] == 6)
