@@ -15,17 +15,21 @@ The rule (batched, no loop over worlds, no state):
   (PA radius + half the enemy's distance outside it / speed ratio, 3-25 m outside the edge, one post on the
   enemy's bearing), flown by the scripted pursuit's post-keeping with nobody sent to intercept; a ring pursuer
   chases only an enemy within `CLOSE_M`;
-- the hunters: every alive pursuer after those, from the start, flying a lead pursuit (`policies.hunting`).
-  Chosen by slot, not by distance: with "the nearest to the enemy" the sets swapped as the enemy moved and the
-  ring was never formed (seed 3000, ratio 1.4, planning: capture 19%, breach 60%; by slot 15% and 4%).
+- the hunters: every alive pursuer after those, from the start, flying a lead pursuit (`policies.hunting`) that
+  keeps clear of its teammates (`scripted.keep_clear_of_mates`). Chosen by slot, not by distance: with "the nearest
+  to the enemy" the sets swapped as the enemy moved and the ring was never formed (seed 3000, ratio 1.4, planning:
+  capture 19%, breach 60%; by slot 15% and 4%). Without keeping clear, two hunters after one enemy collided: 1.08
+  pursuers lost an episode (60 episodes; 0.07 keeping clear).
+- a ring pursuer chases only an enemy within CLOSE_M: at 20 m the planning attacker drew it out and breached in 84%
+  of the episodes (0-15 m: 4%; seed 3000, before the hunters kept clear).
 
-Tuning (seed 3000, 100 episodes, ratio 1.4): a ring of 3 with hunters caught the planning attacker in 15% of the
-episodes (ring of 2: 15% with 74% breaches before the hunters were chosen by slot; ring of 4: 6%); the feinting one
-in 29% (5% breaches), the scripted enemy in 91% (4%; `hunting` 98%). At ratio 2 the ring does not hold: the planning
-attacker breached it in 99% of the episodes with or without hunters (the full ring of every pursuer 91%, 5-16 m
-outside the edge 90-99%), the scripted enemy in 87% (`hunting`: 0-2% against the scripted enemy at every ratio).
-Above GUARD_MAX_RATIO the rule is therefore the hunting pursuit's, action for action (`ring_and_hunters` is the
-rule itself at any ratio). Held-out figures: docs/RESULTS.md.
+Tuning (seed 3000, 100 episodes, ratio 1.4; the rule as shipped): the planning attacker captured in 15% of the
+episodes and breaching in none; the feinting one 32% / 1%; the scripted enemy 95% / 0% (`hunting`: 98%). A ring of 4 caught
+the planning attacker in 6%, a ring of 2 in 15% with 74% breaches (hunters by distance). At ratio 2 the ring does
+not hold: the planning attacker breached it in 99% of the episodes with or without hunters (the full ring of every
+pursuer 91%, 5-16 m outside the edge 90-99%), the scripted enemy in 87% (`hunting` captures it in 96-99% at every
+ratio held out). Above GUARD_MAX_RATIO the rule is therefore the hunting pursuit's, action for action
+(`ring_and_hunters` is the rule itself at any ratio). Held-out figures: docs/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -67,7 +71,7 @@ def ring_and_hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
                                 engage_s_x_ratio=0.0, close_m=CLOSE_M)
     rows = np.flatnonzero(hunt.any(axis=1))
     if len(rows):
-        chase = lead_pursuit(world.index(rows), cfg)
+        chase = lead_pursuit(world.index(rows), cfg, keep_clear=True)
         out = actions[rows]
         out[:, :U] = np.where(hunt[rows][..., None], chase[:, :U], out[:, :U])
         actions[rows] = out

@@ -42,7 +42,7 @@ from sim.frames import velocity_enu
 from sim.policy import steer
 from sim.world import World
 from policies import scripted
-from policies.scripted import avoid_nfz, keep_inside, lead_point, nfz_brake, unit
+from policies.scripted import avoid_nfz, keep_clear_of_mates, keep_inside, lead_point, nfz_brake, unit
 
 WAIT_S = 60.0             # episode time before anyone hunts (s)
 STAND_OFF_M = 120.0       # the enemy is this far outside the PA edge (m) ...
@@ -91,16 +91,20 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return actions
 
 
-def lead_pursuit(world: World, cfg: ScenarioConfig) -> np.ndarray:
+def lead_pursuit(world: World, cfg: ScenarioConfig, keep_clear: bool = False) -> np.ndarray:
     """[B, A, 2]: every pursuer row flies a lead pursuit of the enemy (its position advanced along its velocity by
     distance / closing speed) at full speed, with the scripted pursuit's NFZ and edge rules; the hunters' flight
-    (here and in `policies.guard_ring`)."""
+    (here and in `policies.guard_ring`). `keep_clear`: also the scripted pursuit's push away from alive teammates
+    (`scripted.keep_clear_of_mates`), for several hunters after one enemy."""
     U = world.n_pursuer_slots
     pos = world.pos_m[:, :U]
     enemy = world.pos_m[:, -1]
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
     lead = lead_point(enemy, velocity_enu(world.speed_m_s[:, -1], world.heading_rad[:, -1]), dist, cfg)
-    desired = keep_inside(cfg, pos, avoid_nfz(world, pos, unit(lead - pos)))
+    desired = unit(lead - pos)
+    if keep_clear:
+        desired = keep_clear_of_mates(pos, world.alive[:, :U], desired)
+    desired = keep_inside(cfg, pos, avoid_nfz(world, pos, desired))
     heading = np.zeros(world.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
     speed = np.zeros(world.heading_rad.shape)

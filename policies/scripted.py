@@ -319,12 +319,7 @@ def pursuers(world: World, cfg: ScenarioConfig, full_ring: bool = False, engage_
 
     to_target = target - pos
     desired = unit(to_target)
-    # keep clear of teammates
-    mate = pos[:, :, None, :] - pos[:, None, :, :]
-    mate_d = np.linalg.norm(mate, axis=-1)
-    mate_w = np.clip(1.0 - mate_d / (_P["mate_m"]), 0.0, 1.0) ** 2 * alive[:, None, :] * alive[:, :, None]
-    mate_w = mate_w * (1 - np.eye(U))[None] * _P["mate_w"]
-    desired = unit(desired + (mate_w[..., None] * unit(mate)).sum(axis=2))
+    desired = keep_clear_of_mates(pos, alive, desired)
     desired = keep_inside(cfg, pos, avoid_nfz(world, pos, desired))
     heading = np.zeros(world.heading_rad.shape)
     heading[:, :U] = np.arctan2(desired[..., 1], desired[..., 0])
@@ -335,6 +330,17 @@ def pursuers(world: World, cfg: ScenarioConfig, full_ring: bool = False, engage_
     actions = steer(world, cfg, heading, speed)
     actions[:, -1] = 0.0
     return actions
+
+
+def keep_clear_of_mates(pos: np.ndarray, alive: np.ndarray, desired: np.ndarray) -> np.ndarray:
+    """[B, U, 2] unit directions `desired` turned away from alive teammates closer than `_P["mate_m"]` (pos [B, U, 2]
+    ENU, alive [B, U]): each pushes with weight mate_w x (1 - distance / mate_m)^2."""
+    U = pos.shape[1]
+    mate = pos[:, :, None, :] - pos[:, None, :, :]
+    mate_d = np.linalg.norm(mate, axis=-1)
+    mate_w = np.clip(1.0 - mate_d / (_P["mate_m"]), 0.0, 1.0) ** 2 * alive[:, None, :] * alive[:, :, None]
+    mate_w = mate_w * (1 - np.eye(U))[None] * _P["mate_w"]
+    return unit(desired + (mate_w[..., None] * unit(mate)).sum(axis=2))
 
 
 _P = dict(horizon_s=30.0, cap_frac=0.8,

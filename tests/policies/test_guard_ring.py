@@ -44,7 +44,7 @@ def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot():
 def test_hunters_fly_the_lead_pursuit_and_the_ring_heads_for_the_full_ring_posts():
     cfg, world = _world(5)
     actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
-    chase = hunting.lead_pursuit(world, cfg)
+    chase = hunting.lead_pursuit(world, cfg, keep_clear=True)
     assert np.array_equal(actions[0, 3:5], chase[0, 3:5])
     ring_alive = world.alive.copy()
     ring_alive[0, 3:5] = False
@@ -83,3 +83,14 @@ def test_above_the_guard_ratio_it_is_the_hunting_pursuit():
     assert 2.0 > guard_ring.GUARD_MAX_RATIO
     assert np.array_equal(guard_ring.pursuers(world, cfg), hunting.pursuers(world, cfg))
     assert not np.array_equal(guard_ring.ring_and_hunters(world, cfg), hunting.pursuers(world, cfg))
+
+
+def test_hunters_keep_clear_of_each_other():
+    # two hunters side by side 6 m apart, the enemy far ahead: keeping clear turns them apart, the plain lead pursuit
+    # flies them on parallel (the hunting pursuit's single hunter keeps it)
+    cfg = ScenarioConfig(n_nfz=0, speed_ratio=1.4)
+    pursuers = PA + np.array([[0.0, 0.0], [0.0, 6.0]])
+    world = build_world(cfg, pursuers, 2.5, 0.0, PA + np.array([150.0, 3.0]), 3.0, math.pi, PA - 100.0)
+    plain = hunting.lead_pursuit(world, cfg)[0, :2, 1]
+    clear = hunting.lead_pursuit(world, cfg, keep_clear=True)[0, :2, 1]
+    assert clear[0] < plain[0] and clear[1] > plain[1]          # the lower one turns clockwise, the upper one not
