@@ -14,7 +14,8 @@ def run_suite(args: argparse.Namespace, cfg, pursuer_spec: str, pursuers, baseli
     """Fly, print (or --json) and log the suite for `swarm eval`; `baseline` is the --paired-with pursuit or None."""
     from tqdm import tqdm
 
-    from policies.enemies.suite import SUITE, SUITE_SPEC, captured, fly_suite, member_names, summarise_suite
+    from policies.enemies.suite import (SUITE, SUITE_SPEC, captured, fly_suite, member_names, most_breached,
+                                        summarise_suite)
     from sim.evaluate import Rate, paired_capture
     from swarm.cluster import open_pool
     from swarm.common import load_policy_arg
@@ -56,7 +57,7 @@ def run_suite(args: argparse.Namespace, cfg, pursuer_spec: str, pursuers, baseli
     worst = suite["worst"]
     report = {"pursuers": pursuer_spec, "evader": SUITE_SPEC, "episodes": args.episodes, "seed": args.seed,
               "suite": member_names(), "worst": worst, "worst_success": members[worst]["success"],
-              "members": members, "config": cfg.to_dict()}
+              "most_breached": most_breached(suite["members"]), "members": members, "config": cfg.to_dict()}
     if not args.no_log:
         folder = _write(args, cfg, report, pursuer_spec)
         if not args.json:
@@ -107,6 +108,10 @@ def _table(report: dict, cfg, args) -> str:
     lines.append(f"  WORST CASE: {report['worst']}: capture {100 * w['success']['rate']:.1f}% "
                  f"[{100 * lo:.1f}, {100 * hi:.1f}] ({w['success']['count']}/{w['episodes']}), breach "
                  f"{100 * w['breach']['rate']:.1f}%")
+    b = report["members"][report["most_breached"]]["breach"]
+    lines.append(f"  MOST BREACHED: {report['most_breached']}: breach {100 * b['rate']:.1f}% "
+                 f"[{100 * b['ci95'][0]:.1f}, {100 * b['ci95'][1]:.1f}] ({b['count']}/{report['episodes']}): "
+                 f"the PA's worst case")
     return "\n".join(lines)
 
 

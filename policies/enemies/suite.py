@@ -55,6 +55,12 @@ def worst_case(reports: dict[str, EvalReport]) -> str:
     return min(reports, key=lambda k: (reports[k].success.rate, -reports[k].breach.rate))
 
 
+def most_breached(reports: dict[str, EvalReport]) -> str:
+    """The member that breached the PA most often (ties: fewer captures first, then suite order): the defence's worst
+    case, beside the capture's (`worst_case`)."""
+    return max(reports, key=lambda k: (reports[k].breach.rate, -reports[k].success.rate))
+
+
 def summarise_suite(cfg: ScenarioConfig, results: dict[str, dict[str, np.ndarray]], seed: int) -> dict:
     """{"members": {name: EvalReport}, "worst": name}."""
     reports = {name: summarise(cfg, r, seed) for name, r in results.items()}

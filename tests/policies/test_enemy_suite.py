@@ -13,7 +13,7 @@ from policies.enemies import feint, planning
 from policies.enemies.feint import FeintingAttacker
 from policies.enemies.memory import EpisodeMemory, episode_keys
 from policies.enemies.planning import PlanningAttacker
-from policies.enemies.suite import SUITE, fly_suite, member_names, summarise_suite, worst_case
+from policies.enemies.suite import SUITE, fly_suite, member_names, most_breached, summarise_suite, worst_case
 from policies.loader import PolicySpecError, load_policy, spec_name
 from sim.config import ScenarioConfig
 from sim.evaluate import episode_worlds, run_episodes, summarise
@@ -261,6 +261,11 @@ def test_the_worst_case_is_the_member_captured_least():
     reports = {"a": report([c, c, c, b]), "b": report([c, t, t, t]), "c": report([c, b, b, b]), "d": report([c] * 4)}
     assert worst_case(reports) == "c"                      # 25% capture, and the more breaches of the two at 25%
     assert worst_case({k: reports[k] for k in ("a", "b", "d")}) == "b"
+    # the PA's worst case: the most breaches; "e" ties "c" on breaches and captures less, so it is the worse
+    reports["e"] = report([t, b, b, b])
+    assert most_breached(reports) == "e"
+    assert most_breached({k: reports[k] for k in ("a", "b", "d")}) == "a"
+    assert most_breached({k: reports[k] for k in ("b", "d")}) == "b"     # no breach anywhere: the fewest captures
 
 
 def _scenario(tmp_path):
@@ -280,6 +285,8 @@ def test_swarm_eval_suite_prints_a_row_per_member_and_the_worst_case(tmp_path, c
     assert all("/6)" in r for r in rows)
     worst = [line for line in out.splitlines() if "WORST CASE" in line]
     assert len(worst) == 1 and worst[0].split("WORST CASE: ")[1].split(":")[0] in member_names()
+    breached = [line for line in out.splitlines() if "MOST BREACHED" in line]
+    assert len(breached) == 1 and breached[0].split("MOST BREACHED: ")[1].split(":")[0] in member_names()
 
 
 def test_swarm_eval_suite_json_names_the_worst_and_pairs_each_member(tmp_path, capsys):
@@ -292,6 +299,8 @@ def test_swarm_eval_suite_json_names_the_worst_and_pairs_each_member(tmp_path, c
     rates = {k: m["success"]["rate"] for k, m in body["members"].items()}
     assert body["worst"] in rates and rates[body["worst"]] == min(rates.values())
     assert body["worst_success"] == body["members"][body["worst"]]["success"]
+    breaches = {k: m["breach"]["rate"] for k, m in body["members"].items()}
+    assert breaches[body["most_breached"]] == max(breaches.values())
     for m in body["members"].values():
         p = m["paired"]
         assert p["baseline"] == "scripted" and m["episodes"] == 6
