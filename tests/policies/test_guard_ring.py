@@ -1,5 +1,5 @@
-"""The guarding pursuit (`policies.guard_ring`): who holds the ring and who hunts, that the ring holds its posts, and
-that it keeps the planning attacker out where the scripted pursuits let it in (same episodes)."""
+"""The guarding pursuit (`policies.guard_ring`): who holds the post (or a ring of them) and who hunts, where they
+fly, and that it keeps the planning attacker out where the hunting pursuit lets it in (same episodes)."""
 
 import math
 
@@ -29,34 +29,52 @@ def _world(n_pursuers: int, alive=None):
     return cfg, world
 
 
-@pytest.mark.parametrize("n_pursuers, hunters", [(3, []), (4, [3]), (6, [3, 4, 5])])
-def test_the_first_three_alive_hold_the_ring_the_rest_hunt(n_pursuers, hunters):
+@pytest.mark.parametrize("ring_team, n_pursuers, hunters", [(1, 3, [1, 2]), (1, 6, [1, 2, 3, 4, 5]), (3, 3, []),
+                                                          (3, 4, [3]), (3, 6, [3, 4, 5])])
+def test_the_first_alive_by_slot_hold_the_ring_the_rest_hunt(ring_team, n_pursuers, hunters, monkeypatch):
+    monkeypatch.setattr(guard_ring, "RING_TEAM", ring_team)
     _, world = _world(n_pursuers)
     assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == hunters
 
 
-def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot():
-    # slot 1 lost: 0, 2, 3 hold the ring, 4 and 5 hunt, wherever the enemy is
+def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot(monkeypatch):
+    _, world = _world(6, alive=[False, True, True, True, True, True])
+    assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == [2, 3, 4, 5]       # slot 1 holds the post
+    monkeypatch.setattr(guard_ring, "RING_TEAM", 3)
     _, world = _world(6, alive=[True, False, True, True, True, True])
-    assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == [4, 5]
+    assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == [4, 5]             # 0, 2 and 3 hold the ring
 
 
-def test_hunters_fly_the_lead_pursuit_and_the_ring_heads_for_the_full_ring_posts():
+def test_the_post_is_on_the_enemy_line_and_the_hunters_fly_the_lead_pursuit():
     cfg, world = _world(5)
     actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
     chase = hunting.lead_pursuit(world, cfg, keep_clear=True)
-    assert np.array_equal(actions[0, 3:5], chase[0, 3:5])
+    assert np.array_equal(actions[0, 1:5], chase[0, 1:5])
+    ring_alive = world.alive.copy()
+    ring_alive[0, 1:5] = False
+    ring_world = world.replace(alive=ring_alive)
+    ring = scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
+                             close_m=guard_ring.CLOSE_M)
+    assert np.array_equal(actions[0, :1], ring[0, :1])
+    post = guard_posts(ring_world, cfg, full_ring=True)[0, 0] - PA
+    assert math.atan2(post[1], post[0]) == pytest.approx(math.pi)            # the enemy is due west of the PA
+    assert np.all(actions[0, -1] == 0.0)
+
+
+def test_a_ring_of_three_heads_for_posts_all_round_the_pa(monkeypatch):
+    monkeypatch.setattr(guard_ring, "RING_TEAM", 3)
+    cfg, world = _world(5)
+    actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
     ring_alive = world.alive.copy()
     ring_alive[0, 3:5] = False
     ring_world = world.replace(alive=ring_alive)
     ring = scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
                              close_m=guard_ring.CLOSE_M)
     assert np.array_equal(actions[0, :3], ring[0, :3])
-    # the three ring posts are 2 pi / 3 apart (the capped arc would be 0.52 rad apart at this ratio)
+    # the three posts are 2 pi / 3 apart (the capped arc would be 0.52 rad apart at this ratio)
     posts = guard_posts(ring_world, cfg, full_ring=True)[0, :3] - PA
     bearings = np.sort(np.arctan2(posts[:, 1], posts[:, 0]))
     assert np.allclose(np.diff(bearings), 2 * math.pi / 3)
-    assert np.all(actions[0, -1] == 0.0)
 
 
 def test_loaded_by_name_as_a_pursuit_only():
@@ -68,12 +86,13 @@ def test_loaded_by_name_as_a_pursuit_only():
 
 def test_keeps_the_planning_attacker_out_where_the_hunting_pursuit_lets_it_in():
     # tuning seed 3000, episodes 0-7 at ratio 1.4 (3-6 pursuers, 6 NFZs): the planning attacker breaches against
-    # `hunting` in most of them and against the guarding ring in none
+    # `hunting` in most of them and against the guarding pursuit in none
     cfg = ScenarioConfig(speed_ratio=1.4)
     guard = run_episodes(cfg, guard_ring.pursuers, PlanningAttacker(), 8, 3000, batch_size=8)["outcome"]
     hunt = run_episodes(cfg, hunting.pursuers, PlanningAttacker(), 8, 3000, batch_size=8)["outcome"]
     assert not np.any(guard == Outcome.BREACHED)
     assert np.sum(hunt == Outcome.BREACHED) >= 5
+    assert np.sum(guard == Outcome.CAPTURED) >= np.sum(hunt == Outcome.CAPTURED)
     assert set(np.unique(guard)) <= {Outcome.CAPTURED, Outcome.TIMEOUT, Outcome.EVADER_LOST}
 
 
