@@ -18,8 +18,8 @@ can overshoot by that much; the table prints each run's true wall time and world
 is not reproducible bit for bit (its checkpoint says `stopped_by: max_minutes`); run arms one or two at a time on
 2 cores (each trainer uses one torch thread), never more, or the clock buys them less.
 
-Evaluation: each run's saved actor and two baselines (the hand-written `hunting` pursuit and the current default
-`pretrained` pursuit) fly episodes 0..eval_episodes-1 of `eval_seed` (test seeds, never used by training or
+Evaluation: each run's saved actor and three baselines (the hand-written `hunting` and `guard` pursuits, `guard` the
+strongest on the suite's worst case at ratio 1.4, and the current default `pretrained` pursuit) fly episodes 0..eval_episodes-1 of `eval_seed` (test seeds, never used by training or
 selection) against every suite member at every ratio (`policies.enemies.suite.fly_suite`). Rates are pooled over
 seeds (every seed flies the same episodes); a baseline is deterministic and flies them once. The worst case of a
 policy at a ratio is the member it captures least often. A paired step (`PAIRS`) compares two policies on the
@@ -73,11 +73,11 @@ SUITE_SUFFIX = "+suite"
 SUITE_TRAINED = ("td3", "ga-td3", "gm-td3")
 ARMS: dict[str, dict | None] = {**SWITCHES, **{a + SUITE_SUFFIX: SWITCHES[a] for a in SUITE_TRAINED}}
 DEFAULT_ARMS = tuple(SWITCHES)            # the six the comparison is about
-BASELINES = ("hunting", "pretrained")     # the hand-written pursuit and the current default
+BASELINES = ("hunting", "guard", "pretrained")     # the hand-written pursuits and the current default
 # the steps the issue asks about, better-claimed first: each is tested paired on the pair's worst member
 PAIRS = (("gm-td3", "ga-td3"), ("ga-td3", "td3"), ("gm-td3", "gm-td3-no-mmd"),
          ("gm-td3", "gm-td3-no-stable-mutation"), ("gm-td3", "ippo"), ("gm-td3", "hunting"),
-         ("gm-td3", "pretrained"),
+         ("gm-td3", "guard"), ("gm-td3", "pretrained"),
          *((a + SUITE_SUFFIX, a) for a in SUITE_TRAINED), ("gm-td3+suite", "td3+suite"),
          ("gm-td3+suite", "hunting"), ("td3+suite", "hunting"))
 UNREACHABLE_ENV_STEPS = 10**12            # the budget of a run the clock stops
