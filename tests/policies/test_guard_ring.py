@@ -45,16 +45,22 @@ def test_a_lost_ring_pursuer_is_replaced_by_the_next_by_slot(monkeypatch):
     assert np.flatnonzero(guard_ring.hunters(world)[0]).tolist() == [4, 5]             # 0, 2 and 3 hold the ring
 
 
+def _ring_alone(world, cfg, ring_team: int):
+    """The world with only the first `ring_team` pursuers alive, and the scripted pursuit's actions there with the
+    guarding pursuit's settings: what the ring flies."""
+    ring_alive = world.alive.copy()
+    ring_alive[0, ring_team:world.n_pursuer_slots] = False
+    ring_world = world.replace(alive=ring_alive)
+    return ring_world, scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
+                                         close_m=guard_ring.CLOSE_M)
+
+
 def test_the_post_is_on_the_enemy_line_and_the_hunters_fly_the_lead_pursuit():
     cfg, world = _world(5)
     actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
     chase = hunting.lead_pursuit(world, cfg, keep_clear=True)
     assert np.array_equal(actions[0, 1:5], chase[0, 1:5])
-    ring_alive = world.alive.copy()
-    ring_alive[0, 1:5] = False
-    ring_world = world.replace(alive=ring_alive)
-    ring = scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
-                             close_m=guard_ring.CLOSE_M)
+    ring_world, ring = _ring_alone(world, cfg, 1)
     assert np.array_equal(actions[0, :1], ring[0, :1])
     post = guard_posts(ring_world, cfg, full_ring=True)[0, 0] - PA
     assert math.atan2(post[1], post[0]) == pytest.approx(math.pi)            # the enemy is due west of the PA
@@ -65,11 +71,7 @@ def test_a_ring_of_three_heads_for_posts_all_round_the_pa(monkeypatch):
     monkeypatch.setattr(guard_ring, "RING_TEAM", 3)
     cfg, world = _world(5)
     actions = guard_ring.ring_and_hunters(world.read_only(), cfg)
-    ring_alive = world.alive.copy()
-    ring_alive[0, 3:5] = False
-    ring_world = world.replace(alive=ring_alive)
-    ring = scripted.pursuers(ring_world.read_only(), cfg, full_ring=True, engage_s_x_ratio=0.0,
-                             close_m=guard_ring.CLOSE_M)
+    ring_world, ring = _ring_alone(world, cfg, 3)
     assert np.array_equal(actions[0, :3], ring[0, :3])
     # the three posts are 2 pi / 3 apart (the capped arc would be 0.52 rad apart at this ratio)
     posts = guard_posts(ring_world, cfg, full_ring=True)[0, :3] - PA
