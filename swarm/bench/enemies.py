@@ -6,7 +6,7 @@ step (`sim.step.step` + `sim.observe.observe`); (2) each attacker's call (`scrip
 (3) the planning attacker scoring every world in one block (`policies.enemies.planning.BLOCK_WORLDS` lifted), the
 way it planned before the blocks. The figure to read is the ratio of the world's step rate to the enemy's (how
 many world steps one enemy step costs), robust to the machine's load; absolute times are printed beside it. Each
-rate is the best of 5 bursts (`swarm.bench.sim._rate`).
+rate is the best of 5 bursts (`swarm.bench.sim.best_rate`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from sim.observe import observe
 from sim.policy import combine
 from sim.scenario import sample_worlds
 from sim.step import step
-from swarm.bench.sim import _rate
+from swarm.bench.sim import best_rate
 
 BATCH_SIZES = (32, 256)
 WARM_STEPS = 40
@@ -55,7 +55,7 @@ def run_bench_enemies(json_out: bool = False, min_time_s: float = 2.0, batch_siz
         def world_step():
             after, res = step(world, acts, cfg)
             observe(after, cfg, res.geometry)
-        ref = _rate(world_step, min_time_s / 2)
+        ref = best_rate(world_step, min_time_s / 2)
         variants = [(name, make, None) for name, make in _enemies().items()]
         variants.append(("planning, one block", _enemies()["planning"], 10 ** 9))
         for name, make, block in variants:
@@ -64,7 +64,7 @@ def run_bench_enemies(json_out: bool = False, min_time_s: float = 2.0, batch_siz
             if block is not None:
                 planning.BLOCK_WORLDS = block
             try:
-                rate = _rate(lambda: enemy(world, cfg), min_time_s)
+                rate = best_rate(lambda: enemy(world, cfg), min_time_s)
             finally:
                 planning.BLOCK_WORLDS = saved
             rows.append({"enemy": name, "batch": batch, "ms_per_step": 1e3 / rate,

@@ -24,7 +24,7 @@ from sim.world import speed_limits
 BATCH_SIZES = (1, 64, 1024, 8192)
 
 
-def _rate(fn, min_time_s: float, repeats: int = 5) -> float:
+def best_rate(fn, min_time_s: float, repeats: int = 5) -> float:
     """Calls per second of fn(): the best of `repeats` timed bursts of about min_time_s / repeats each, after one
     warm-up call (the best burst is the one least disturbed by other work on the machine, as with timeit)."""
     fn()
@@ -80,12 +80,12 @@ def run_bench_sim(json_out: bool = False, min_time_s: float = 1.5, batch_sizes=B
     agents = cfg.n_pursuers_max + 1
     rows = []
     for batch in batch_sizes:
-        ref = _rate(_kinematics(cfg, batch), min_time_s / 2) * batch
-        full = _rate(_full_step(cfg, batch), min_time_s) * batch
+        ref = best_rate(_kinematics(cfg, batch), min_time_s / 2) * batch
+        full = best_rate(_full_step(cfg, batch), min_time_s) * batch
         rows.append({"env": "batched", "batch": batch, "env_steps_per_s": full, "agent_steps_per_s": full * agents,
                      "kinematics_env_steps_per_s": ref, "ratio_to_kinematics": full / ref})
-    ref1 = _rate(_kinematics(cfg, 1), min_time_s / 2)
-    pz = _rate(_pettingzoo(cfg), min_time_s)
+    ref1 = best_rate(_kinematics(cfg, 1), min_time_s / 2)
+    pz = best_rate(_pettingzoo(cfg), min_time_s)
     rows.append({"env": "pettingzoo", "batch": 1, "env_steps_per_s": pz, "agent_steps_per_s": pz * agents,
                  "kinematics_env_steps_per_s": ref1, "ratio_to_kinematics": pz / ref1})
     result = {"benchmark": "sim", "pursuers": cfg.n_pursuers_max, "nfz": cfg.n_nfz, "rows": rows}

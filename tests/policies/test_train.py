@@ -286,8 +286,8 @@ def test_residual_config_errors():
 
 
 def test_residual_base_errors():
-    with pytest.raises(ConfigError, match="residual_base = 'guard'"):
-        tiny(residual_scale=0.5, init_actor="zero", residual_base="guard")
+    with pytest.raises(ConfigError, match="residual_base = 'orbit'"):
+        tiny(residual_scale=0.5, init_actor="zero", residual_base="orbit")
     with pytest.raises(ConfigError, match="needs residual_scale > 0"):
         tiny(residual_base="hunting")
 
@@ -314,9 +314,9 @@ def test_a_residual_on_the_hunting_base_flies_it_and_its_checkpoint_says_so(tmp_
     assert policy.residual_base == "hunting" and policy.base is hunting.pursuers
     # a checkpoint naming a base this code does not have is refused with its path
     payload = ckpt.load(tmp_path / "run" / "pursuer.pt", kind="actor")
-    payload["residual_base"] = "guard"
+    payload["residual_base"] = "orbit"
     ckpt.save(tmp_path / "odd.pt", payload)
-    with pytest.raises(ckpt.CheckpointError, match="odd.pt: residual base 'guard'"):
+    with pytest.raises(ckpt.CheckpointError, match="odd.pt: residual base 'orbit'"):
         ckpt.load_actor_policy(tmp_path / "odd.pt", cfg.scenario_config())
 
 

@@ -47,13 +47,28 @@ def digest(world) -> str:
 
 
 # -- the stream without a layout --------------------------------------------------------------------------------
-# Digests of sample_worlds / episode_worlds taken from the code before layouts existed (commit 98596d1): recorded
-# results and the seeded tests depend on these draws.
+def portable_digest(world) -> str:
+    """`digest` of the world with its floats rounded to 1e-9 (m, m/s, rad): numpy's float64 sin / cos / arctan2 differ
+    in the last bit between CPUs (SIMD code with AVX-512, the C library without), and so do exact digests."""
+    h = hashlib.sha256()
+    for name in world.__dataclass_fields__:
+        a = np.ascontiguousarray(getattr(world, name))
+        if a.dtype.kind == "f":
+            a = np.round(a, 9) + 0.0                  # + 0.0: -0.0 and 0.0 hash alike
+        h.update(name.encode())
+        h.update(a.tobytes())
+    return h.hexdigest()[:16]
+
+
+# Portable digests of sample_worlds / episode_worlds. The draws are those of the code before layouts existed (commit
+# 98596d1), whose exact digests this test held until 2026-12-25 (they passed on AVX-512 machines; an AVX2 one gives
+# other last bits). Recorded results and the seeded tests depend on these draws. Nudging every sin, cos, arctan2 and
+# hypot of the draw by one ulp either way changes every exact digest and none of these.
 BEFORE_LAYOUTS = {
-    (False, 0): "16235bb6b547c121", (False, 1): "ba7701dc4592a4db", (False, 1000): "b48843253fbc63e9",
-    (False, "ep"): "f021b096e2521ddb",
-    (True, 0): "3d3da9622c7a71c8", (True, 1): "981f887b982b4142", (True, 1000): "867f8ba6d786006d",
-    (True, "ep"): "7865f1abc9ff4da1",
+    (False, 0): "2b542545157244c3", (False, 1): "657c0de99b23944a", (False, 1000): "afc6953f5cbf6b78",
+    (False, "ep"): "bf466538f2b163eb",
+    (True, 0): "aa478bfdb5da84cc", (True, 1): "5d1b88a78c36e456", (True, 1000): "045de8a1edf3c6b9",
+    (True, "ep"): "b12968b2ce6474ba",
 }
 
 
@@ -61,8 +76,8 @@ BEFORE_LAYOUTS = {
 def test_no_layout_draws_exactly_what_it_drew_before_layouts(crowded):
     cfg = ScenarioConfig(n_nfz=10, n_pursuers_max=8) if crowded else ScenarioConfig()
     for seed in (0, 1, 1000):
-        assert digest(sample_worlds(cfg, np.random.default_rng(seed), 64)) == BEFORE_LAYOUTS[crowded, seed]
-    assert digest(episode_worlds(cfg, 1000, 0, 20)) == BEFORE_LAYOUTS[crowded, "ep"]
+        assert portable_digest(sample_worlds(cfg, np.random.default_rng(seed), 64)) == BEFORE_LAYOUTS[crowded, seed]
+    assert portable_digest(episode_worlds(cfg, 1000, 0, 20)) == BEFORE_LAYOUTS[crowded, "ep"]
 
 
 def test_an_empty_layout_draws_the_same_worlds_as_none():

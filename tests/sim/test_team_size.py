@@ -14,14 +14,18 @@ from sim.scenario import sample_worlds
 
 
 def _digest(world) -> str:
+    """The world's bytes, floats rounded to 1e-9 (m, m/s, rad): numpy's float64 trigonometry differs in the last bit
+    between CPUs (SIMD code with AVX-512, the C library without)."""
     h = hashlib.sha256()
     for f in dataclasses.fields(world):
-        h.update(np.ascontiguousarray(getattr(world, f.name)).tobytes())
+        a = np.ascontiguousarray(getattr(world, f.name))
+        h.update((np.round(a, 9) + 0.0 if a.dtype.kind == "f" else a).tobytes())
     return h.hexdigest()[:16]
 
 
-# episode_worlds(ScenarioConfig(), 1000, 0, 20, n) before the team size moved into the scenario (7addfb3)
-BEFORE = {1: "7ecc344535073e84", 4: "ad74ee5bcaabff44", 6: "db5ab9ff31bb434d"}
+# episode_worlds(ScenarioConfig(), 1000, 0, 20, n) before the team size moved into the scenario (7addfb3); the exact
+# digests of that code (held until 2026-12-25, AVX-512 machines) rounded as above
+BEFORE = {1: "910743b509b90023", 4: "e3715e7477068a03", 6: "2ed8ebeb0cad1fda"}
 
 
 @pytest.mark.parametrize("n", sorted(BEFORE))
