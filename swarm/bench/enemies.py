@@ -5,8 +5,9 @@ scripted pursuit against the scripted enemy from `sim.scenario.sample_worlds`): 
 step (`sim.step.step` + `sim.observe.observe`); (2) each attacker's call (`scripted`, `planning`, `feinting`);
 (3) the planning attacker scoring every world in one block (`policies.enemies.planning.BLOCK_WORLDS` lifted), the
 way it planned before the blocks. The figure to read is the ratio of the world's step rate to the enemy's (how
-many world steps one enemy step costs), robust to the machine's load; absolute times are printed beside it. Each
-rate is the best of 5 bursts (`swarm.bench.sim.best_rate`).
+many world steps one enemy step costs), robust to the machine's load; absolute times are printed beside it. The
+variants are measured in turn, ROUNDS rounds of bursts each (`swarm.bench.sim.best_rate`), and each row keeps its
+best.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from swarm.bench.sim import best_rate
 
 BATCH_SIZES = (32, 256)
 WARM_STEPS = 40
+ROUNDS = 3                  # interleaved rounds per batch size (the best of each row is kept)
 
 
 def _mid_episode(cfg: ScenarioConfig, batch: int):
@@ -42,7 +44,7 @@ def _enemies():
     return {"scripted": lambda: scripted.evader, "planning": PlanningAttacker, "feinting": FeintingAttacker}
 
 
-def run_bench_enemies(json_out: bool = False, min_time_s: float = 2.0, batch_sizes=BATCH_SIZES) -> dict:
+def run_bench_enemies(json_out: bool = False, min_time_s: float = 6.0, batch_sizes=BATCH_SIZES) -> dict:
     from policies.enemies import planning
 
     cfg = ScenarioConfig(n_pursuers_min=6, n_pursuers_max=6, n_nfz=6, speed_ratio=1.4)
@@ -55,18 +57,22 @@ def run_bench_enemies(json_out: bool = False, min_time_s: float = 2.0, batch_siz
         def world_step():
             after, res = step(world, acts, cfg)
             observe(after, cfg, res.geometry)
-        ref = best_rate(world_step, min_time_s / 2)
-        variants = [(name, make, None) for name, make in _enemies().items()]
-        variants.append(("planning, one block", _enemies()["planning"], 10 ** 9))
-        for name, make, block in variants:
-            enemy = make()
-            saved = planning.BLOCK_WORLDS
-            if block is not None:
-                planning.BLOCK_WORLDS = block
-            try:
-                rate = best_rate(lambda: enemy(world, cfg), min_time_s)
-            finally:
-                planning.BLOCK_WORLDS = saved
+        variants = [(name, make(), None) for name, make in _enemies().items()]
+        variants.append(("planning, one block", _enemies()["planning"](), 10 ** 9))
+        # every variant (and the reference) once a round, ROUNDS rounds, the best of each kept: a row measured at a
+        # quiet moment and the next at a busy one gave the same planner 152 and 212 ms at B = 256 in one burst each
+        ref, rates = 0.0, [0.0] * len(variants)
+        for _ in range(ROUNDS):
+            ref = max(ref, best_rate(world_step, min_time_s / (2 * ROUNDS)))
+            for i, (_, enemy, block) in enumerate(variants):
+                saved = planning.BLOCK_WORLDS
+                if block is not None:
+                    planning.BLOCK_WORLDS = block
+                try:
+                    rates[i] = max(rates[i], best_rate(lambda: enemy(world, cfg), min_time_s / ROUNDS))
+                finally:
+                    planning.BLOCK_WORLDS = saved
+        for (name, _, _), rate in zip(variants, rates):
             rows.append({"enemy": name, "batch": batch, "ms_per_step": 1e3 / rate,
                          "world_steps_per_s": rate * batch, "world_ms_per_step": 1e3 / ref,
                          "world_steps_per_enemy_step": ref / rate})
