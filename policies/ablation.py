@@ -19,7 +19,8 @@ is not reproducible bit for bit (its checkpoint says `stopped_by: max_minutes`);
 2 cores (each trainer uses one torch thread), never more, or the clock buys them less.
 
 Evaluation: each run's saved actor and three baselines (the hand-written `hunting` and `guard` pursuits, `guard` the
-strongest on the suite's worst case at ratio 1.4, and the current default `pretrained` pursuit) fly episodes 0..eval_episodes-1 of `eval_seed` (test seeds, never used by training or
+strongest on the suite's worst case at ratio 1.4, and the current default `pretrained` pursuit) fly episodes
+0..eval_episodes-1 of `eval_seed` (test seeds, never used by training or
 selection) against every suite member at every ratio (`policies.enemies.suite.fly_suite`). Rates are pooled over
 seeds (every seed flies the same episodes); a baseline is deterministic and flies them once. The worst case of a
 policy at a ratio is the member it captures least often. A paired step (`PAIRS`) compares two policies on the

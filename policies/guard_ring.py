@@ -43,7 +43,6 @@ import numpy as np
 from sim.config import ScenarioConfig
 from sim.world import World
 from policies import hunting, scripted
-from policies.hunting import lead_pursuit
 
 GUARD_MAX_RATIO = 1.5   # enemy / pursuer max speed up to which the post is held (tuned at 1.4 and 2 only)
 RING_TEAM = 1           # alive pursuers on the ring's posts; the rest hunt
@@ -73,10 +72,6 @@ def ring_and_hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
     # the ring plans without the hunters (each world's actions depend on that world alone)
     actions = scripted.pursuers(world.replace(alive=ring_alive).read_only(), cfg, full_ring=True,
                                 engage_s_x_ratio=0.0, close_m=CLOSE_M)
-    rows = np.flatnonzero(hunt.any(axis=1))
-    if len(rows):
-        chase = lead_pursuit(world.index(rows), cfg, keep_clear=True)
-        out = actions[rows]
-        out[:, :U] = np.where(hunt[rows][..., None], chase[:, :U], out[:, :U])
-        actions[rows] = out
+    chase = hunting.lead_pursuit(world, cfg, keep_clear=True)
+    actions[:, :U] = np.where(hunt[..., None], chase[:, :U], actions[:, :U])
     return actions

@@ -4,8 +4,8 @@ Specs:
 - `scripted`: the scripted baseline for that side (`policies.scripted.pursuers` or `.evader`);
 - `hunting` (pursuers only): the scripted pursuit with a hunter sent after an enemy that stands off
   (`policies.hunting.pursuers`);
-- `guard` (pursuers only): a full, even ring round the PA that nobody leaves, hunters from the fourth pursuer on
-  (`policies.guard_ring.pursuers`);
+- `guard` (pursuers only): one pursuer holds the post on the enemy's line in to the PA, the others hunt; above speed
+  ratio 1.5 the hunting pursuit (`policies.guard_ring.pursuers`);
 - `planning`, `feinting` (enemy only): reference attackers of our own (`policies.enemies.ATTACKERS`): one that
   re-plans its approach to the PA edge every step by its time advantage over the pursuers' reach, one that threatens
   a side and attacks the far one; each load is a fresh policy (they keep a little state per episode);

@@ -5,7 +5,7 @@ actor flies its base exactly. The base is named in the training config (`residua
 a checkpoint always flies on the base it was trained on:
 - `scripted`: the guard-and-intercept pursuit of `policies.scripted.pursuers`;
 - `hunting`: the same with a hunter sent after an enemy that stands off (`policies.hunting.pursuers`);
-- `guard`: a full ring that nobody leaves, hunters from the fourth pursuer on (`policies.guard_ring.pursuers`).
+- `guard`: one pursuer on the post on the enemy's line in, the others hunting (`policies.guard_ring.pursuers`).
 """
 
 from __future__ import annotations

@@ -307,7 +307,7 @@ def pursuers(world: World, cfg: ScenarioConfig, full_ring: bool = False, engage_
     icpt_t = np.where(use_v, ip_t[:, 0], ip_t[:, 1])
     can_any = can.any(axis=1)
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)                             # [B, U]
-    engage_s = engage_s_x_ratio * v_p / v_e                                    # shorter for a faster enemy
+    engage_s = engage_s_x_ratio * v_p / v_e                                          # shorter for a faster enemy
     engage = can_any & (icpt_t < engage_s) | (dist < close_m)
     # at most `max_engage` pursuers leave their posts: the ones with the earliest intercept
     order = np.argsort(np.where(engage, icpt_t + dist * 1e-3, np.inf), axis=1, kind="stable")
