@@ -57,6 +57,10 @@ class TrainConfig:
                                            "every group's episodes flown against the scripted enemy instead, so the "
                                            "pursuers learn against both (a co-trained enemy learns from its own "
                                            "episodes); validation then flies against both")
+    attacker_share: float = _h(0.0, "not in the paper: with evader = 'scripted', the share of every group's episodes "
+                                    "flown against the reference suite's planning and feinting attackers instead "
+                                    "(policies.enemies; alternately, planning first), the rest against the scripted "
+                                    "enemy; validation then flies against all three")
     more_evaders: tuple = _h((), "not in the paper: further frozen enemy actor checkpoints (PATH, or PATH+safety to "
                                  "fly one through the safety layer) that take turns with `evader` (a PATH too) over "
                                  "the worlds not flown against the scripted enemy, world by world; validation flies "
@@ -107,6 +111,11 @@ class TrainConfig:
         if self.scripted_evader_share > 0 and self.evader == "scripted":
             raise ConfigError("scripted_evader_share needs evader = 'td3' or the PATH of a frozen enemy (an enemy to "
                               "share the worlds with; evader = 'scripted' flies every world against the scripted one)")
+        if not 0.0 <= self.attacker_share <= 1.0:
+            raise ConfigError(f"attacker_share = {self.attacker_share}: must be in [0, 1]")
+        if self.attacker_share > 0 and self.evader != "scripted":
+            raise ConfigError(f"attacker_share needs evader = 'scripted' (not {self.evader!r}): the attackers share "
+                              "the worlds with the scripted enemy")
         if self.evader_safety and self.evader == "scripted":
             raise ConfigError("evader_safety needs evader = 'td3' or the PATH of a frozen enemy actor (the scripted "
                               "enemy keeps clear of the edge and the NFZs by itself)")

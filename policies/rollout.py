@@ -33,6 +33,7 @@ from policies.head import action_scale, actor_action
 from policies.networks import ActorLayout, RowwiseForward, unflatten
 from policies.residual import base_pursuit
 from policies.safety import safe_evader_action
+from policies.training_enemies import TrainingEnemies
 
 TRANSITION_KEYS = ("obs", "act", "rew", "nxt", "term")
 
@@ -66,6 +67,9 @@ class RolloutPlan:
     evader_index: np.ndarray | None = None  # [B] which of an [E, P] `evader` each world flies against; None: 0
     air: AirRanges | None = None  # the imperfect world the pursuers fly in (`sim.air`: wind, GPS noise, latency,
                                   # loss, drawn per world from its own seed); None: still air, perfect sensors
+    enemy_kind: np.ndarray | None = None  # [B] int8 `policies.training_enemies` kind of each world's hand-written
+                                          # enemy (scripted, direct, planning, feinting), with `evader` None;
+                                          # None: the scripted enemy in every world
 
     @property
     def n_worlds(self) -> int:
@@ -123,6 +127,9 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
         enemy = RowwiseForward(unflatten(evaders, layout), enemy_of)
         safe_enemy = np.broadcast_to(np.asarray(plan.evader_safety, bool), (evaders.shape[0],))[enemy_of]
         safe_enemy = safe_enemy & ~scripted_enemy
+    if plan.enemy_kind is not None and plan.evader is not None:
+        raise ValueError("RolloutPlan.enemy_kind names hand-written enemies: it needs evader = None")
+    hand_written = None if plan.enemy_kind is None else _HandWrittenEnemies(plan, ids)
     ret = np.zeros(B)
     enemy_steps = np.zeros(B, np.int64)
     n_present = np.maximum(world.n_pursuers, 1)
@@ -155,8 +162,10 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
                 * step_noise[learned, U], shield=shield, record=True, rows=safe)
         if scripted_rows.any():
             rows_world = env.world if enemy is None else env.world.index(scripted_rows)
+            enemy_action = (scripted.evader(rows_world.read_only(), sc)[:, -1] if hand_written is None
+                            else hand_written(rows_world, sc))
             act[scripted_rows, U], flown[scripted_rows, U] = actor_action(
-                (scripted.evader(rows_world.read_only(), sc)[:, -1] / scale).astype(np.float32), scale)
+                (enemy_action / scale).astype(np.float32), scale)
         before = env.world
         if sky is not None:     # the autopilots fly the pursuers' setpoints in the wind
             flown = sky.command(before, seen, flown, sc)
@@ -185,6 +194,30 @@ def fly(plan: RolloutPlan, ids: np.ndarray) -> dict[str, np.ndarray]:
     if plan.evader_noisy:
         out.update(_concat(e_parts, "enemy_"))
     return out
+
+
+class _HandWrittenEnemies:
+    """The hand-written enemies of a plan with `enemy_kind` (`policies.training_enemies`), flown so that a world's
+    enemy depends on its own episode alone, whatever the split of the worlds.
+
+    The attackers recognise an episode by its constants (`policies.enemies.memory`) and tell identical worlds in one
+    call apart by their order in it. With `seed_group` (common worlds) the population's worlds are identical group
+    for group, so each group is one call with its own instance: in any split every world meets the same enemy, and
+    every member of the population meets the same feints."""
+
+    def __init__(self, plan: RolloutPlan, ids: np.ndarray):
+        self.kinds = np.asarray(plan.enemy_kind, np.int8)[ids]
+        by = plan.group[ids] if plan.seed_group is not None else np.zeros(len(ids), np.int64)
+        self.calls = [(np.flatnonzero(by == g), TrainingEnemies()) for g in np.unique(by)]
+
+    def __call__(self, world: World, sc: ScenarioConfig) -> np.ndarray:
+        """[B, ACTION_DIM] every world's enemy action (physical units)."""
+        if len(self.calls) == 1:
+            return self.calls[0][1](world.read_only(), sc, self.kinds)
+        out = np.empty((world.batch_size, ACTION_DIM))
+        for rows, enemies in self.calls:
+            out[rows] = enemies(world.index(rows).read_only(), sc, self.kinds[rows])
+        return out
 
 
 def air_seed(plan: RolloutPlan, group: int, episode: int) -> np.random.Generator:

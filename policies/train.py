@@ -34,6 +34,7 @@ from sim.world import Outcome
 from policies import checkpoint as ckpt
 from policies import scripted
 from policies.config import TrainConfig, algo_preset
+from policies.enemies import ATTACKERS
 from policies.evolution import evolve, rank_order
 from policies.loader import SAFETY_SUFFIX, spec_name
 from policies.mmd import mmd2
@@ -42,6 +43,7 @@ from policies.replay import GeneticMemory, ReplayBuffer
 from policies.residual import base_pursuit
 from policies.rollout import TRANSITION_KEYS, RolloutPlan, fly, transfer_bytes
 from policies.td3 import TD3Agent, td3_update
+from policies.training_enemies import heldout_kinds
 
 STATE_FILE = "state.pt"
 METRICS_FILE = "metrics.jsonl"
@@ -200,13 +202,16 @@ class Trainer:
             evader_flat = torch.stack([actor_to_flat(e.actor).detach() for e in frozen])
             evader_safety = tuple(bool(e.safety) for e in frozen)   # each loaded with its own layer flag
             evader_index = np.maximum(episode - first - n_scripted, 0) % len(frozen)   # over each group's own worlds
+        enemy_kind = None
+        if cfg.attacker_share > 0:  # the first share of each group's worlds (config: evader is scripted)
+            enemy_kind = np.concatenate([heldout_kinds(n, 0.0, cfg.attacker_share) for n in sizes])
         return RolloutPlan(scenario=scenario, seed=cfg.seed, generation=self.generation,
                            actors=actors.detach().clone(), group=group, episode=episode, noisy_group=n_groups - 1,
                            exploration_noise=cfg.td3.exploration_noise,
                            evader=evader_flat, evader_noisy=self.enemy is not None, seed_group=seed_group,
                            scripted_evader=scripted_evader, residual_scale=cfg.residual_scale,
                            residual_base=cfg.residual_base, evader_safety=evader_safety, evader_index=evader_index,
-                           air=cfg.air_ranges())
+                           air=cfg.air_ranges(), enemy_kind=enemy_kind)
 
     def rollout(self) -> dict:
         if not (self.cfg.mix_speed_ratios and self.cfg.speed_ratios):
@@ -387,13 +392,16 @@ class Trainer:
 
     def validation_evaders(self) -> dict[str, Callable]:
         """The enemies the validation flies against: the frozen one, or the co-trained one (and the scripted one
-        too with `scripted_evader_share`)."""
+        too with `scripted_evader_share`, the suite's attackers with `attacker_share`). A fresh instance of each
+        attacker per call: they keep a plan per episode, so each evaluation gets its own."""
         enemy = (self.frozen_evader if self.enemy is None
                  else ckpt.ActorPolicy(self.enemy.actor, "evader", safety=self.evader_safety))
         if self.more_evaders:       # each frozen enemy by its file name
             enemies = {spec_name(spec) + " ": policy for spec, policy in
                        zip((self.cfg.evader, *self.cfg.more_evaders), (enemy, *self.more_evaders))}
             return enemies | ({"scripted enemy ": scripted.evader} if self.cfg.scripted_evader_share > 0 else {})
+        if self.cfg.attacker_share > 0:            # (the config asks evader = 'scripted' for it)
+            return {"scripted enemy ": scripted.evader} | {f"{name} ": make() for name, make in ATTACKERS.items()}
         if self.cfg.scripted_evader_share == 0:    # (the config refuses a share with evader = 'scripted')
             return {"": enemy}
         return {("td3 enemy " if self.enemy is not None else "frozen enemy "): enemy, "scripted enemy ": scripted.evader}
@@ -415,12 +423,12 @@ class Trainer:
                      "vs_base": (f"base ({cfg.residual_base})", base_pursuit(cfg.residual_base))}.get(cfg.validation_rule)
         if reference is not None:
             policies[reference[0]] = reference[1]
-        enemies = self.validation_evaders()
         scores = {}
         for name, policy in policies.items():
             by_ratio = {}
-            for enemy_name, enemy in enemies.items():
+            for enemy_name in self.validation_evaders():
                 for ratio in ratios:
+                    enemy = self.validation_evaders()[enemy_name]   # fresh attackers for every evaluation
                     rep = evaluate(self.scenario.replace(speed_ratio=ratio), policy, enemy,
                                    cfg.validation_episodes, cfg.validation_seed, air=cfg.air_ranges())
                     by_ratio[f"{enemy_name}{ratio:g}"] = {"success": float(rep.success.rate),

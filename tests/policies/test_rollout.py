@@ -110,3 +110,41 @@ def TrainConfig_from(train: dict):
     from policies.config import TrainConfig
     from tests.policies.test_train import TINY
     return TrainConfig.from_dict({**TINY, **train})
+
+
+def test_the_attackers_share_the_worlds_and_any_split_gives_the_same_flights():
+    """`attacker_share`: the first half of every group's worlds flies the planning and feinting attackers (in turn),
+    the rest the scripted enemy; a world flies as it would against its own enemy alone, and the population, which
+    flies common worlds, meets the same attacker world for world, whatever the split."""
+    import dataclasses
+    from policies.training_enemies import FEINTING, PLANNING, SCRIPTED
+    t = Trainer(tiny(evader="scripted", attacker_share=0.5, worlds_per_individual=4, td3_worlds=2, demo_worlds=2,
+                     residual_scale=0.25, residual_base="guard", init_actor="zero",
+                     evo={"population_size": 3, "memory_capacity": 64}))
+    plan = t.rollout_plan()
+    for g in range(plan.n_groups + 1):
+        assert list(plan.enemy_kind[plan.group == g]) == {4: [PLANNING, FEINTING, SCRIPTED, SCRIPTED],
+                                                          2: [PLANNING, SCRIPTED]}[int((plan.group == g).sum())]
+    whole = fly(plan, np.arange(plan.n_worlds))
+    for n in (2, 5, plan.n_worlds):
+        parts = [fly(plan, ids) for ids in np.array_split(np.arange(plan.n_worlds), n)]
+        _equal(merge(parts[::-1]), whole)
+    # a zero residual flies the base: the population's common worlds end alike against the same enemy
+    pop = plan.group < plan.n_groups - 1
+    by_member = whole["ret"][pop].reshape(3, 4)
+    assert np.array_equal(by_member[0], by_member[1]) and np.array_equal(by_member[0], by_member[2])
+    scripted_only = fly(dataclasses.replace(plan, enemy_kind=None), np.arange(plan.n_worlds))
+    same = plan.enemy_kind == SCRIPTED
+    assert np.array_equal(whole["ret"][same], scripted_only["ret"][same])
+    assert not np.array_equal(whole["ret"][~same], scripted_only["ret"][~same])
+    assert set(t.validation_evaders()) == {"scripted enemy ", "planning ", "feinting "}
+    with pytest.raises(ValueError, match="evader = None"):
+        fly(dataclasses.replace(plan, evader=torch.zeros(t.layout.n_params)), np.arange(2))
+
+
+def test_the_attacker_share_needs_the_scripted_enemy():
+    from sim.config import ConfigError
+    with pytest.raises(ConfigError, match="attacker_share needs evader = 'scripted'"):
+        tiny(evader="td3", attacker_share=0.5)
+    with pytest.raises(ConfigError, match="attacker_share = 1.5"):
+        tiny(evader="scripted", attacker_share=1.5)
