@@ -267,7 +267,9 @@ def _trained_against(exp: ExperimentConfig) -> str:
     enemies = [exp.evader, *exp.train.get("more_evaders", ())]
     text = " and ".join(enemies) + (" (taking turns over the worlds)" if len(enemies) > 1 else "")
     share = exp.train.get("scripted_evader_share", 0.0)
-    return text + (f", the scripted enemy in {100 * share:.0f}% of the worlds" if share else "")
+    attackers = exp.train.get("attacker_share", 0.0)
+    return (text + (f", the scripted enemy in {100 * share:.0f}% of the worlds" if share else "")
+            + (f", the planning and feinting attackers in {100 * attackers:.0f}%" if attackers else ""))
 
 
 def _pct(r: Rate) -> str:

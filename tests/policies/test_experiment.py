@@ -75,3 +75,12 @@ def test_experiment_cli_trains_against_the_configs_enemy_and_refuses_a_bad_evalu
 
 def test_an_experiment_writes_under_runs_unless_told_otherwise():
     assert ExperimentConfig().out_dir.startswith("runs/") and ExperimentConfig.reduced().out_dir.startswith("runs/")
+
+
+def test_the_page_names_every_training_enemy():
+    from policies.experiment import _trained_against
+    assert _trained_against(ExperimentConfig(train={})) == "scripted"
+    exp = ExperimentConfig(train={"attacker_share": 0.5})
+    assert _trained_against(exp) == "scripted, the planning and feinting attackers in 50%"
+    exp = ExperimentConfig(evader="a.pt", train={"more_evaders": ["b.pt"], "scripted_evader_share": 0.25})
+    assert _trained_against(exp) == "a.pt and b.pt (taking turns over the worlds), the scripted enemy in 25% of the worlds"
