@@ -4,7 +4,8 @@ baseline, the on-policy method a practitioner tries first, to compare with TD3 /
 The recipe (PPO, Schulman, Wolski, Dhariwal, Radford & Klimov 2017; GAE, Schulman et al. 2016; IPPO, de Witt et al.
 2020, "Is Independent Learning All You Need in the StarCraft Multi-Agent Challenge?"):
 - many parallel worlds (`sim.env.BatchedPursuitEnv`, auto-reset) against the scripted enemy
-  (`policies.scripted.evader`), the project's rewards (the scenario's weights), no curriculum; every alive pursuer
+  (`policies.scripted.evader`; with `attacker_share`, that share of the worlds against the suite's planning and
+  feinting attackers instead, drawn per world at each reset), the project's rewards (the scenario's weights), no curriculum; every alive pursuer
   of every world is one stream of experience; dead or absent pursuers add no samples;
 - ONE actor for all pursuers, the project's `policies.networks.Actor` (TD3's layers): its tanh output is the mean
   of a Gaussian with a learned state-independent log-std. The sample (unclipped) is what the log-probability is
@@ -60,6 +61,7 @@ from policies.head import action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.run_folder import documented as _h, open_run_folder
+from policies.training_enemies import TrainingEnemies, draw_kinds
 
 LOG_2PI = math.log(2.0 * math.pi)
 SOURCES = ("policies/ppo.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
@@ -75,6 +77,9 @@ class PPOConfig:
     n_worlds: int = _h(128, "parallel worlds stepped together (auto-reset)")
     rollout_steps: int = _h(64, "env steps of all worlds per iteration (32 s of flight at dt 0.5 s)")
     speed_ratio: float = _h(0.0, "enemy/pursuer speed ratio of the training worlds; 0: the scenario's own")
+    attacker_share: float = _h(0.0, "share of the worlds flown against the suite's planning and feinting attackers "
+                                    "(half each, drawn per world at each reset, policies.training_enemies); the "
+                                    "rest against the scripted enemy")
     gamma: float = _h(0.99, "discount per 0.5 s step")
     gae_lambda: float = _h(0.95, "GAE lambda (1: Monte-Carlo advantages, 0: one-step TD)")
     reward_scale: float = _h(0.1, "the value net learns returns of reward x this (terminal +-50 becomes +-5)")
@@ -101,6 +106,8 @@ class PPOConfig:
             raise ValueError("[ppo] gamma and gae_lambda must lie in [0, 1]")
         if self.clip <= 0.0:
             raise ValueError(f"[ppo] clip must be positive, not {self.clip}")
+        if not 0.0 <= self.attacker_share <= 1.0:
+            raise ValueError(f"[ppo] attacker_share must lie in [0, 1], not {self.attacker_share}")
 
     @property
     def iterations(self) -> int:
@@ -264,6 +271,21 @@ class Run:
         self._ep_lost = np.zeros(cfg.n_worlds)
         self._ep_team = np.zeros((cfg.n_worlds, self.U), bool)
         self.timers = {"sim": 0.0, "enemy": 0.0, "act": 0.0, "learn": 0.0, "eval": 0.0}
+        # each world's enemy, redrawn at its resets; a stream of its own, so attacker_share = 0 draws nothing and
+        # flies exactly what it flew before the attackers existed
+        self.rng_enemy = np.random.default_rng(np.random.SeedSequence([cfg.seed, 3]))
+        self.enemies = TrainingEnemies() if cfg.attacker_share else None
+        self.enemy_kind = self._draw_enemies(cfg.n_worlds)
+
+    def _draw_enemies(self, k: int) -> np.ndarray | None:
+        return draw_kinds(self.rng_enemy, k, 0.0, self.cfg.attacker_share) if self.enemies is not None else None
+
+    def _enemy_actions(self) -> np.ndarray:
+        """[B, ACTION_DIM] each world's enemy action (physical units)."""
+        world, scen = self.env.world.read_only(), self.env.cfg
+        if self.enemies is None:
+            return scripted.evader(world, scen)[:, -1]
+        return self.enemies(world, scen, self.enemy_kind)
 
     def _reset_stats(self) -> None:
         self.episodes = self.captures = self.breaches = 0
@@ -309,9 +331,11 @@ class Run:
             actions = np.zeros((B, U + 1, ACTION_DIM))
             actions[:, :U] = actor_action(mean, self.scale, noise=noise).action
             t1 = time.perf_counter()
-            actions[:, U] = scripted.evader(self.env.world.read_only(), self.env.cfg)[:, -1]
+            actions[:, U] = self._enemy_actions()
             t2 = time.perf_counter()
             nxt, rew, terminated, truncated, info = self.env.step(actions)
+            if self.enemies is not None and info["done"].any():
+                self.enemy_kind[info["done"]] = self._draw_enemies(int(info["done"].sum()))
             t3 = time.perf_counter()
             rewards[t] = rew[:, :U] * cfg.reward_scale
             term[t] = terminated[:, :U] & alive
@@ -446,7 +470,9 @@ def save(run: Run, out: Path, record: dict, stopped_by: str, config_path: str | 
             "iterations": iterations, "stopped_by": stopped_by, "wall_s": wall_s,
             "git_commit": git_commit(paths=SOURCES),
             "torch": str(torch.__version__), "torch_threads": cfg.torch_threads,
-            "enemy": "scripted", "curriculum": "none", "flies": "the Gaussian's mean (deterministic)",
+            "enemy": ("scripted" if not cfg.attacker_share else
+                      f"scripted, planning and feinting attackers in {cfg.attacker_share:g} of the worlds"),
+            "curriculum": "none", "flies": "the Gaussian's mean (deterministic)",
             "log_std": run.learner.log_std.detach().tolist(), "last_iteration": record,
             "init": "random (no scripted base, no clone, no residual)", "folded_normalizer": True}
     meta = json.loads(json.dumps(meta))     # plain Python values only (the checkpoint loads with weights_only)

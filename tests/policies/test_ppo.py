@@ -145,3 +145,33 @@ def test_the_committed_config_loads_and_dispatches():
     cfg = PPOConfig.load(path)
     assert cfg.seed == 0 and cfg.iterations * cfg.rollout_steps == cfg.env_steps
     assert is_ppo_config(path) and not is_scratch_config(path)
+
+
+def test_attacker_share_flies_the_attackers_in_its_worlds_and_redraws_them_at_resets(tmp_path):
+    """With attacker_share each world's enemy is its kind's (the attacker's action, not the scripted one), kinds are
+    redrawn when a world's episode ends, and the run still reproduces bit for bit."""
+    from policies.enemies import ATTACKERS
+    from policies.ppo import Run
+    from policies.training_enemies import PLANNING, SCRIPTED
+    cfg = PPOConfig(**{**TINY.to_dict(), "attacker_share": 1.0, "n_worlds": 6})
+    run = Run(cfg, SHORT)
+    assert set(run.enemy_kind) <= {2, 3} and len(set(run.enemy_kind)) == 2    # planning and feinting, no scripted
+    flown = run._enemy_actions()
+    world = run.env.world.read_only()
+    planning = run.enemy_kind == PLANNING
+    alone = ATTACKERS["planning"]()(world.index(np.flatnonzero(planning)).read_only(), run.env.cfg)[:, -1]
+    assert np.array_equal(flown[planning], alone)
+    assert not np.allclose(flown, scripted.evader(world, run.env.cfg)[:, -1])
+    assert Run(PPOConfig(**TINY.to_dict()), SHORT).enemy_kind is None              # share 0: the scripted enemy only
+    before = run.rng_enemy.bit_generator.state["state"]["state"]
+    run.rollout()                         # 30 steps of 20-step episodes: every world resets once
+    assert run.rng_enemy.bit_generator.state["state"]["state"] != before and run.episodes >= cfg.n_worlds
+    draws = []
+    for name in ("a", "b"):
+        train(cfg, tmp_path / name, log=lambda s: None, scenario=SHORT)
+        draws.append(ckpt.load(tmp_path / name / "pursuer.pt", kind="actor"))
+    assert all(torch.equal(draws[0]["actor"][k], draws[1]["actor"][k]) for k in draws[0]["actor"])
+    assert "attackers in 1" in draws[0]["meta"]["enemy"]
+    with pytest.raises(ValueError, match="attacker_share"):
+        PPOConfig(attacker_share=1.5)
+    assert SCRIPTED not in run.enemy_kind
