@@ -5,8 +5,9 @@ The recipe (PPO, Schulman, Wolski, Dhariwal, Radford & Klimov 2017; GAE, Schulma
 2020, "Is Independent Learning All You Need in the StarCraft Multi-Agent Challenge?"):
 - many parallel worlds (`sim.env.BatchedPursuitEnv`, auto-reset) against the scripted enemy
   (`policies.scripted.evader`; with `attacker_share`, that share of the worlds against the suite's planning and
-  feinting attackers instead, drawn per world at each reset), the project's rewards (the scenario's weights), no curriculum; every alive pursuer
-  of every world is one stream of experience; dead or absent pursuers add no samples;
+  feinting attackers instead, drawn per world at each reset), the project's rewards (the scenario's weights), no
+  curriculum; every alive pursuer of every world is one stream of experience; dead or absent pursuers add no
+  samples;
 - ONE actor for all pursuers, the project's `policies.networks.Actor` (TD3's layers): its tanh output is the mean
   of a Gaussian with a learned state-independent log-std. The sample (unclipped) is what the log-probability is
   of; `policies.head.actor_action` clips it to [-1, 1] and scales it, as everywhere else. The checkpoint flies the
