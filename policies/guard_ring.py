@@ -38,6 +38,8 @@ Held-out figures: docs/RESULTS.md, the reference enemy suite.
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from sim.config import ScenarioConfig
@@ -63,15 +65,16 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return ring_and_hunters(world, cfg)
 
 
-def ring_and_hunters(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, A, 2]: the ring and the hunters (module docstring), at any ratio."""
+def ring_and_hunters(world: World, cfg: ScenarioConfig, hunt: Callable | None = None) -> np.ndarray:
+    """[B, A, 2]: the ring and the hunters (module docstring), at any ratio. `hunt(world, cfg) -> [B, A, 2]` flies
+    the hunters (default: the lead pursuit keeping clear of teammates; `policies.cornering` squeezes instead)."""
     U = world.n_pursuer_slots
-    hunt = hunters(world)
+    hunting_now = hunters(world)
     ring_alive = world.alive.copy()
-    ring_alive[:, :U] &= ~hunt
+    ring_alive[:, :U] &= ~hunting_now
     # the ring plans without the hunters (each world's actions depend on that world alone)
     actions = scripted.pursuers(world.replace(alive=ring_alive).read_only(), cfg, full_ring=True,
                                 engage_s_x_ratio=0.0, close_m=CLOSE_M)
-    chase = hunting.lead_pursuit(world, cfg, keep_clear=True)
-    actions[:, :U] = np.where(hunt[..., None], chase[:, :U], actions[:, :U])
+    chase = hunting.lead_pursuit(world, cfg, keep_clear=True) if hunt is None else hunt(world, cfg)
+    actions[:, :U] = np.where(hunting_now[..., None], chase[:, :U], actions[:, :U])
     return actions

@@ -101,7 +101,16 @@ def lead_pursuit(world: World, cfg: ScenarioConfig, keep_clear: bool = False) ->
     enemy = world.pos_m[:, -1]
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
     lead = lead_point(enemy, velocity_enu(world.speed_m_s[:, -1], world.heading_rad[:, -1]), dist, cfg)
-    desired = unit(lead - pos)
+    return fly_to(world, cfg, lead, keep_clear)
+
+
+def fly_to(world: World, cfg: ScenarioConfig, goal_m: np.ndarray, keep_clear: bool = False) -> np.ndarray:
+    """[B, A, 2]: every pursuer row flies at full speed toward its goal [B, U, 2] (ENU, m), with the scripted
+    pursuit's NFZ and edge rules, and with `keep_clear` the push away from alive teammates.
+    The hunters' flight (the lead pursuit here, the squeeze of `policies.cornering`)."""
+    U = world.n_pursuer_slots
+    pos = world.pos_m[:, :U]
+    desired = unit(goal_m - pos)
     if keep_clear:
         desired = keep_clear_of_mates(pos, world.alive[:, :U], desired)
     desired = keep_inside(cfg, pos, avoid_nfz(world, pos, desired))

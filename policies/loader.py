@@ -6,6 +6,8 @@ Specs:
   (`policies.hunting.pursuers`);
 - `guard` (pursuers only): one pursuer holds the post on the enemy's line in to the PA, the others hunt; above speed
   ratio 1.5 the hunting pursuit (`policies.guard_ring.pursuers`);
+- `corner` (pursuers only): the same post, and the others squeeze the enemy's Voronoi cell to corner it; above
+  speed ratio 2.5 the hunting pursuit (`policies.cornering.pursuers`);
 - `planning`, `feinting` (enemy only): reference attackers of our own (`policies.enemies.ATTACKERS`): one that
   re-plans its approach to the PA edge every step by its time advantage over the pursuers' reach, one that threatens
   a side and attacks the far one; each load is a fresh policy (they keep a little state per episode);
@@ -83,7 +85,7 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
             raise PolicySpecError(f"policy checkpoint {path} does not exist")
         from policies.checkpoint import load_actor_policy
         return load_actor_policy(path, cfg, safety=safety)   # an actor policy keeps its actor visible (training)
-    from policies.residual import BASES       # the named pursuits: 'scripted', 'hunting', 'guard'
+    from policies.residual import BASES       # the named pursuits: 'scripted', 'hunting', 'guard', 'corner'
     if spec == "scripted" and side == "evader":
         from policies import scripted
         policy = scripted.evader
@@ -94,8 +96,8 @@ def load_policy(spec: str, cfg: ScenarioConfig, side: str) -> Policy:
     elif ":" in spec:
         policy = _import_callable(spec)
     else:
-        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'guard', 'planning', 'feinting', "
-                              f"'pretrained', a checkpoint path nor 'module:function'")
+        raise PolicySpecError(f"policy {spec!r} is neither 'scripted', 'hunting', 'guard', 'corner', 'planning', "
+                              f"'feinting', 'pretrained', a checkpoint path nor 'module:function'")
     if safety:
         from policies.safety import shielded
         return shielded(policy)

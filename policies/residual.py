@@ -5,17 +5,18 @@ actor flies its base exactly. The base is named in the training config (`residua
 a checkpoint always flies on the base it was trained on:
 - `scripted`: the guard-and-intercept pursuit of `policies.scripted.pursuers`;
 - `hunting`: the same with a hunter sent after an enemy that stands off (`policies.hunting.pursuers`);
-- `guard`: one pursuer on the post on the enemy's line in, the others hunting (`policies.guard_ring.pursuers`).
+- `guard`: one pursuer on the post on the enemy's line in, the others hunting (`policies.guard_ring.pursuers`);
+- `corner`: the same post, the others squeezing the enemy's Voronoi cell (`policies.cornering.pursuers`).
 """
 
 from __future__ import annotations
 
 from typing import Callable
 
-from policies import guard_ring, hunting, scripted
+from policies import cornering, guard_ring, hunting, scripted
 
 BASES: dict[str, Callable] = {"scripted": scripted.pursuers, "hunting": hunting.pursuers,
-                              "guard": guard_ring.pursuers}
+                              "guard": guard_ring.pursuers, "corner": cornering.pursuers}
 
 
 def base_pursuit(name: str) -> Callable:

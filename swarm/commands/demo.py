@@ -21,7 +21,7 @@ def register(subparsers) -> None:
                     "the run folder and prints the outcome.")
     p.add_argument("--seed", type=options.seed, default=7, help="episode seed")
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
-                   help="scripted | hunting | guard | pretrained | PATH.pt | module:function (default: shipped, else "
+                   help="scripted | hunting | guard | corner | pretrained | PATH.pt | module:function (default: shipped, else "
                         "scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC", help="enemy policy: scripted | PATH.pt | module:function, each optionally with +safety (the safety layer of policies.safety)")
     p.add_argument("--mode", choices=["velocity", "acceleration"], default="velocity", help="setpoint mode")

@@ -18,7 +18,7 @@ def register(subparsers) -> None:
                     "defended rate (no breach by the time limit), breach rate, mean time to capture and losses, "
                     "overall and per team size. Episode i of seed S is the same whatever the batch size.")
     p.add_argument("--pursuers", "--policy", dest="pursuers", default=None, metavar="SPEC",
-                   help="scripted | hunting | guard | pretrained | PATH.pt | module:function (default: the shipped "
+                   help="scripted | hunting | guard | corner | pretrained | PATH.pt | module:function (default: the shipped "
                         "policy if there is one, else scripted)")
     p.add_argument("--evader", default="scripted", metavar="SPEC",
                    help="scripted | planning | feinting | PATH.pt | module:function; append +safety to fly it through "

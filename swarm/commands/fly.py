@@ -24,7 +24,7 @@ def register(subparsers) -> None:
                     "tick. The i-th --connect is pursuer slot i. Vehicles are armed only with --arm. Ctrl-C or any "
                     "fatal error puts every vehicle in hold (LOITER) before exiting.")
     p.add_argument("--policy", default=None, metavar="SPEC",
-                   help="scripted | hunting | guard | pretrained | PATH.pt | module:function (default: shipped, else "
+                   help="scripted | hunting | guard | corner | pretrained | PATH.pt | module:function (default: shipped, else "
                         "scripted)")
     where = p.add_mutually_exclusive_group(required=True)
     where.add_argument("--connect", action="append", metavar="URL", type=options.mavlink_url,
