@@ -112,3 +112,15 @@ def test_catches_the_planning_attacker_where_the_guarding_pursuit_lets_it_wait()
     assert np.sum(corner == Outcome.CAPTURED) >= 7
     assert np.sum(corner == Outcome.CAPTURED) >= np.sum(guard == Outcome.CAPTURED) + 3
     assert not np.any(corner == Outcome.BREACHED)
+
+
+def test_in_the_last_minute_the_hunters_lead_and_before_it_they_squeeze():
+    cfg = ScenarioConfig(speed_ratio=1.4)
+    world = episode_worlds(cfg, 3000, 0, 4)
+    late_step = int((cfg.time_limit_s - cornering.LEAD_LAST_S) / cfg.dt_s)
+    world = world.replace(step=np.array([0, late_step - 1, late_step, late_step + 50]))
+    actions = cornering.hunt(world, cfg)
+    lead = hunting.lead_pursuit(world, cfg, keep_clear=True)
+    squeezed = cornering.squeeze(world, cfg)
+    assert np.array_equal(actions[:2], squeezed[:2]) and not np.array_equal(actions[:2], lead[:2])
+    assert np.array_equal(actions[2:], lead[2:])
