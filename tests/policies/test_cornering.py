@@ -114,7 +114,8 @@ def test_catches_the_planning_attacker_where_the_guarding_pursuit_lets_it_wait()
     assert not np.any(corner == Outcome.BREACHED)
 
 
-def test_in_the_last_minute_the_hunters_lead_and_before_it_they_squeeze():
+def test_with_a_last_minute_the_hunters_lead_in_it_and_squeeze_before_it(monkeypatch):
+    monkeypatch.setattr(cornering, "LEAD_LAST_S", 60.0)         # off by default (the module docstring says why)
     cfg = ScenarioConfig(speed_ratio=1.4)
     world = episode_worlds(cfg, 3000, 0, 4)
     late_step = int((cfg.time_limit_s - cornering.LEAD_LAST_S) / cfg.dt_s)
@@ -124,3 +125,10 @@ def test_in_the_last_minute_the_hunters_lead_and_before_it_they_squeeze():
     squeezed = cornering.squeeze(world, cfg)
     assert np.array_equal(actions[:2], squeezed[:2]) and not np.array_equal(actions[:2], lead[:2])
     assert np.array_equal(actions[2:], lead[2:])
+
+
+def test_by_default_the_hunters_squeeze_to_the_time_limit():
+    cfg = ScenarioConfig(speed_ratio=1.4)
+    world = episode_worlds(cfg, 3000, 0, 2)
+    world = world.replace(step=np.array([0, int(cfg.time_limit_s / cfg.dt_s) - 1]))
+    assert np.array_equal(cornering.hunt(world, cfg), cornering.squeeze(world, cfg))
