@@ -74,11 +74,11 @@ SUITE_SUFFIX = "+suite"
 SUITE_TRAINED = ("td3", "ga-td3", "gm-td3")
 ARMS: dict[str, dict | None] = {**SWITCHES, **{a + SUITE_SUFFIX: SWITCHES[a] for a in SUITE_TRAINED}}
 DEFAULT_ARMS = tuple(SWITCHES)            # the six the comparison is about
-BASELINES = ("hunting", "guard", "pretrained")     # the hand-written pursuits and the current default
+BASELINES = ("hunting", "guard", "corner", "pretrained")   # the hand-written pursuits and the current default
 # the steps the issue asks about, better-claimed first: each is tested paired on the pair's worst member
 PAIRS = (("gm-td3", "ga-td3"), ("ga-td3", "td3"), ("gm-td3", "gm-td3-no-mmd"),
          ("gm-td3", "gm-td3-no-stable-mutation"), ("gm-td3", "ippo"), ("gm-td3", "hunting"),
-         ("gm-td3", "guard"), ("gm-td3", "pretrained"),
+         ("gm-td3", "guard"), ("gm-td3", "corner"), ("gm-td3", "pretrained"),
          *((a + SUITE_SUFFIX, a) for a in SUITE_TRAINED), ("gm-td3+suite", "td3+suite"),
          ("gm-td3+suite", "hunting"), ("td3+suite", "hunting"))
 UNREACHABLE_ENV_STEPS = 10**12            # the budget of a run the clock stops

@@ -59,7 +59,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--minutes", type=options.number(lo=0.0, hi=24 * 60.0, lo_open=True), metavar="MIN",
                    help="ablation: wall-clock minutes per run, the same for every arm (default 20; --reduced 8)")
     p.add_argument("--baselines", nargs="+", metavar="SPEC",
-                   help="ablation: pursuits flown beside the arms (default hunting guard pretrained: the hand-written "
+                   help="ablation: pursuits flown beside the arms (default hunting guard corner pretrained: the hand-written "
                         "pursuits and the shipped pursuer policy)")
     p.add_argument("--seeds", nargs="+", type=options.seed, metavar="SEED",
                    help="training seeds (default 0 1 2; --reduced 0)")
