@@ -9,7 +9,8 @@ caught where it has no room: against the battlefield's edge or in a corner, boxe
 hunter flies to shrink the region the enemy is closer to than to any pursuer (its Voronoi cell in the battlefield,
 as in the area-minimising pursuit of Huang et al., "Guaranteed decentralized pursuit-evasion in the plane with
 multiple pursuers", CDC 2011): toward the middle of the edge its own cell shares with the enemy's. The team then
-closes in from the sides it holds and herds the enemy against the edges, where the lead pursuit trails it.
+closes in from the sides it holds and pins the enemy against an edge or an NFZ, where the hunter that comes within
+CLOSE_M of it takes the lead pursuit for the capture.
 
 The rule (batched, no loop over worlds, no state), up to speed ratio CORNER_MAX_RATIO (above it the hunting
 pursuit, action for action):
