@@ -21,8 +21,6 @@ pursuit, action for action):
 - a hunter that owns rays (shares an edge with the enemy's cell) heads for CELL_WEIGHT x the middle of its edge
   (the boundary points of its rays, weighted by their length) + (1 - CELL_WEIGHT) x the lead point of
   `policies.hunting`; a hunter that owns none, or is within CLOSE_M of the enemy, flies the lead pursuit;
-- in the last LEAD_LAST_S seconds of the time limit every hunter would fly the lead pursuit (0: never; see the
-  tuning below);
 - at full speed, keeping clear of teammates, with the scripted pursuit's NFZ and edge rules.
 
 Tuning (seed 3000, 100-200 episodes per case, ratio 1.4, 3-6 pursuers; capture % against scripted / planning /
@@ -38,11 +36,11 @@ feinting; the guarding pursuit on the same episodes 97 / 24-26 / 49):
 - the cell of a faster enemy (the Apollonius circles of speed ratio 1.4 instead of bisectors; 200 episodes): 86.0
   / 49.5 / 64.0;
 - nobody on the post (every pursuer squeezes): 85.5 / 72.5 / 76.5 with 11-28% breaches: the post still holds the PA.
-- the last minute on the lead pursuit (LEAD_LAST_S 60; 200 episodes): 86.5 / 69.5 / 82.0; from 200 s / 150 s
+- the last minute on the lead pursuit (200 episodes): 86.5 / 69.5 / 82.0; from 200 s / 150 s
   on: 88.0 / 63.5 / 78.5 and 88.0 / 51.5 / 71.5. The scripted enemy presses for the PA late
-  (`policies.scripted.evader`), and the lead pursuit catches it then. Off (LEAD_LAST_S 0): the worst case over the
-  suite is the headline, and with the last minute it fell, by 1 point here and by 3 held out (docs/notebook/
-  2026-12-25-the-cornering-pursuit.md);
+  (`policies.scripted.evader`), and the lead pursuit catches it then. Not kept: the worst case over the suite is
+  the headline, and with the last minute it fell, by 1 point here and by 3 held out (docs/notebook/
+  2026-12-25-the-cornering-pursuit.md; the rule is commit c569600);
 - ratio 2 (100 episodes): 93 / 16 / 25 with 84% breaches by the planning attacker; the hunting pursuit on the same
   episodes: 96 / 3 / 3 with 96-97% breaches. Ratios 3 and 4: 0-2% against the attackers with 98-100% breaches, and
   the scripted enemy 60% and 11%: the post does not hold and the squeeze opens the PA, hence CORNER_MAX_RATIO.
@@ -66,7 +64,6 @@ RAYS = 72                # rays cast from the enemy to find its cell
 LEAD_S = 4.0             # the cell is the enemy's position this far ahead along its velocity (s)
 CELL_WEIGHT = 0.75       # a hunter's goal: this share of its edge's middle, the rest the lead point
 CLOSE_M = 25.0           # a hunter this close to the enemy flies the lead pursuit (m)
-LEAD_LAST_S = 0.0        # in the episode's last seconds every hunter flies the lead pursuit (s); 0: never
 
 # ENU unit rays, counter-clockwise from east; math.cos / math.sin so that every CPU gets the same constants
 _RAY_ANGLES_RAD = [2.0 * math.pi * k / RAYS for k in range(RAYS)]
@@ -79,19 +76,7 @@ def pursuers(world: World, cfg: ScenarioConfig) -> np.ndarray:
     CORNER_MAX_RATIO, the hunting pursuit above it."""
     if cfg.evader_speed_max_m_s / cfg.pursuer_speed_max_m_s > CORNER_MAX_RATIO:
         return hunting.pursuers(world, cfg)
-    return guard_ring.ring_and_hunters(world, cfg, hunt=hunt)
-
-
-def hunt(world: World, cfg: ScenarioConfig) -> np.ndarray:
-    """[B, A, 2]: the hunters' flight: the squeeze, and in the last LEAD_LAST_S of the time limit (if any) the lead
-    pursuit."""
-    late = world.step * cfg.dt_s >= cfg.time_limit_s - LEAD_LAST_S
-    if late.all():
-        return hunting.lead_pursuit(world, cfg, keep_clear=True)
-    actions = squeeze(world, cfg)
-    if late.any():
-        actions[late] = hunting.lead_pursuit(world.index(np.flatnonzero(late)), cfg, keep_clear=True)
-    return actions
+    return guard_ring.ring_and_hunters(world, cfg, hunt=squeeze)
 
 
 def enemy_cell_edges(world: World, cfg: ScenarioConfig, centre_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -113,22 +113,3 @@ def test_catches_the_planning_attacker_where_the_guarding_pursuit_lets_it_wait()
     assert np.sum(corner == Outcome.CAPTURED) >= np.sum(guard == Outcome.CAPTURED) + 3
     assert not np.any(corner == Outcome.BREACHED)
 
-
-def test_with_a_last_minute_the_hunters_lead_in_it_and_squeeze_before_it(monkeypatch):
-    monkeypatch.setattr(cornering, "LEAD_LAST_S", 60.0)         # off by default (the module docstring says why)
-    cfg = ScenarioConfig(speed_ratio=1.4)
-    world = episode_worlds(cfg, 3000, 0, 4)
-    late_step = int((cfg.time_limit_s - cornering.LEAD_LAST_S) / cfg.dt_s)
-    world = world.replace(step=np.array([0, late_step - 1, late_step, late_step + 50]))
-    actions = cornering.hunt(world, cfg)
-    lead = hunting.lead_pursuit(world, cfg, keep_clear=True)
-    squeezed = cornering.squeeze(world, cfg)
-    assert np.array_equal(actions[:2], squeezed[:2]) and not np.array_equal(actions[:2], lead[:2])
-    assert np.array_equal(actions[2:], lead[2:])
-
-
-def test_by_default_the_hunters_squeeze_to_the_time_limit():
-    cfg = ScenarioConfig(speed_ratio=1.4)
-    world = episode_worlds(cfg, 3000, 0, 2)
-    world = world.replace(step=np.array([0, int(cfg.time_limit_s / cfg.dt_s) - 1]))
-    assert np.array_equal(cornering.hunt(world, cfg), cornering.squeeze(world, cfg))
