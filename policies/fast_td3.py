@@ -64,6 +64,9 @@ from policies.run_folder import documented as _h, open_run_folder
 from policies.training_enemies import KIND_NAMES, TrainingEnemies, draw_kinds, heldout_kinds
 
 
+SATURATED_Z = float(np.arctanh(0.99))     # |tanh z| > 0.99: the actor sits on its bound
+
+
 @dataclass(frozen=True)
 class FastTD3Config:
     minutes: float = _h(12.0, "wall-clock training budget (min)")
@@ -90,6 +93,8 @@ class FastTD3Config:
     noise_clip: float = _h(0.5, "target smoothing noise clip (tanh units)")
     std_min: float = _h(0.05, "least exploration noise std of a world (tanh units)")
     std_max: float = _h(0.5, "largest exploration noise std of a world (tanh units)")
+    preact_penalty: float = _h(0.0, "adds this x mean |z|^2 of the actor's pre-tanh outputs z to its loss (keeps "
+                                    "it off the tanh bounds, where its gradient vanishes; policies.td3.actor_loss)")
     actor_init_scale: float = _h(0.01, "std of the actor's last-layer weights at start (near-zero actions)")
     replay_capacity: int = _h(1_000_000, "stored n-step transitions")
     learning_starts: int = _h(20_000, "transitions stored before the first update")
@@ -202,14 +207,18 @@ class FastTD3:
         if self.n_updates % cfg.policy_delay == 0:
             self.critic.requires_grad_(False)
             rows = obs[:cfg.actor_batch_size]                 # (the batch's rows are drawn at random)
-            q1, q2 = self.critic.values(rows, self.actor(rows[:, :OBS_DIM]))
+            z = self.actor.net(rows[:, :OBS_DIM])
+            q1, q2 = self.critic.values(rows, torch.tanh(z))
             loss_pi = -torch.minimum(q1, q2).mean()
+            if cfg.preact_penalty > 0:
+                loss_pi = loss_pi + cfg.preact_penalty * (z.float() ** 2).sum(-1).mean()
             self.actor_opt.zero_grad(set_to_none=True)
             loss_pi.backward()
             self.actor_opt.step()
             self.critic.requires_grad_(True)
             self.soft_update("actor")
             metrics["losses/actor"] = float(loss_pi.detach())
+            metrics["actor/saturated"] = float((z.detach().abs() > SATURATED_Z).float().mean())
         self.soft_update("critic")
         return metrics
 

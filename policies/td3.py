@@ -34,6 +34,10 @@ class TD3Config:
                                     # -alpha Q / mean|Q| + mean (mu(s) - a)^2 over the batch's stored actions
     reward_scale: float = 1.0       # not in the paper: the critics learn Q of reward * reward_scale (terminal rewards
                                     # of +-200 made Q targets of hundreds that the critic fitted poorly)
+    preact_penalty: float = 0.0     # not in the paper: adds preact_penalty x mean |z|^2 to the actor loss, z the actor's
+                                    # pre-tanh output. Without it the residual actors ran to the tanh bounds on every
+                                    # state (a constant correction), where tanh's gradient vanishes and nothing
+                                    # brings them back (docs/notebook/2026-12-25-the-cornering-pursuit.md)
 
 
 class TD3Agent:
@@ -81,15 +85,29 @@ def critic_loss(critic: TwinCritic, obs: torch.Tensor, action: torch.Tensor, tar
 
 
 def actor_loss(actor: Actor, critic: TwinCritic, obs: torch.Tensor, action: torch.Tensor | None = None,
-               bc_weight: float = 0.0) -> torch.Tensor:
+               bc_weight: float = 0.0, preact_penalty: float = 0.0) -> torch.Tensor:
     """-mean Q_1(s, mu(s)) (the paper's Loss = -mean(v(s, a))); with `bc_weight` alpha > 0 the TD3+BC form
-    -alpha mean Q_1 / mean|Q_1| + mean (mu(s) - a)^2, which keeps the actor near the stored actions."""
-    mu = actor(obs)
+    -alpha mean Q_1 / mean|Q_1| + mean (mu(s) - a)^2, which keeps the actor near the stored actions. With
+    `preact_penalty` w > 0, plus w mean |z|^2 of the pre-tanh outputs z (mu = tanh z): its gradient 2 w z does not
+    vanish where tanh saturates, so an actor at the bounds is pulled back unless the critic pays for it."""
+    z = actor.net(obs)
+    mu = torch.tanh(z)
     q = critic.q1_value(obs, mu)
     if bc_weight <= 0 or action is None:
-        return -q.mean()
-    lam = bc_weight / q.detach().abs().mean().clamp_min(1e-6)
-    return -lam * q.mean() + ((mu - action) ** 2).sum(-1).mean()
+        loss = -q.mean()
+    else:
+        lam = bc_weight / q.detach().abs().mean().clamp_min(1e-6)
+        loss = -lam * q.mean() + ((mu - action) ** 2).sum(-1).mean()
+    if preact_penalty > 0:
+        loss = loss + preact_penalty * (z ** 2).sum(-1).mean()
+    return loss
+
+
+def saturated_share(actor: Actor, obs: torch.Tensor, bound: float = 0.99) -> float:
+    """Share of the actor's action components on `obs` with |mu| > `bound`: 1 means a bang-bang (or constant)
+    actor whose tanh gradient has vanished."""
+    with torch.no_grad():
+        return float((actor(obs).abs() > bound).float().mean())
 
 
 def soft_update_(target: torch.nn.Module, source: torch.nn.Module, tau: float) -> None:
@@ -113,12 +131,14 @@ def td3_update(agent: TD3Agent, batch: dict[str, torch.Tensor]) -> dict[str, flo
     if agent.n_updates % cfg.policy_delay == 0:
         if agent.n_updates > cfg.actor_warmup_updates:
             agent.critic.requires_grad_(False)
-            loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"], batch["action"], cfg.bc_weight)
+            loss_pi = actor_loss(agent.actor, agent.critic, batch["obs"], batch["action"], cfg.bc_weight,
+                                 cfg.preact_penalty)
             agent.actor_opt.zero_grad(set_to_none=True)
             loss_pi.backward()
             agent.actor_opt.step()
             agent.critic.requires_grad_(True)
             soft_update_(agent.actor_target, agent.actor, cfg.tau)
             metrics["losses/actor"] = float(loss_pi.detach())
+            metrics["actor/saturated"] = saturated_share(agent.actor, batch["obs"])
         soft_update_(agent.critic_target, agent.critic, cfg.tau)
     return metrics

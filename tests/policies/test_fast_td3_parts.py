@@ -293,3 +293,20 @@ def test_a_few_seconds_of_training_give_a_checkpoint_eval_loads(tmp_path):
     learner.norm.load_state_dict(payload["normalizer"])
     want = learner.act(obs.reshape(-1, 26)).reshape(3, 7, 2) * ckpt.action_scale(scenario)
     np.testing.assert_allclose(policy(world, scenario), want, atol=1e-4)
+
+
+def test_preact_penalty_brings_a_saturated_actor_off_its_bounds():
+    def saturated_after(penalty):
+        learner = FastTD3(_tiny(preact_penalty=penalty, policy_delay=1), 6, torch.Generator().manual_seed(0))
+        with torch.no_grad():
+            learner.actor.net[-1].bias.fill_(6.0)               # tanh(6) = 0.99999: on the bound everywhere
+        g = torch.Generator().manual_seed(1)
+        obs = torch.randn(64, 26, generator=g)
+        batch = {"obs": obs, "boot_obs": obs, "action": torch.rand(64, 2, generator=g) * 2 - 1,
+                 "ret": torch.zeros(64), "discount": torch.zeros(64)}
+        shares = [learner.update(batch)["actor/saturated"] for _ in range(100)]
+        return shares[0], shares[-1]
+
+    assert saturated_after(0.0) == (1.0, 1.0)                     # the tanh gradient has vanished
+    first, last = saturated_after(0.5)
+    assert first == 1.0 and last == 0.0

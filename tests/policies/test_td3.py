@@ -5,16 +5,21 @@ import pytest
 import torch
 from torch import nn
 
-from policies.td3 import TD3Agent, TD3Config, actor_loss, critic_loss, td3_target, td3_update
+from policies.td3 import TD3Agent, TD3Config, actor_loss, critic_loss, saturated_share, td3_target, td3_update
 
 
 class ConstActor(nn.Module):
+    """mu = tanh(z) with one learnable pre-tanh value z, the same for every observation."""
+
     def __init__(self, value):
         super().__init__()
-        self.value = value
+        self.z = nn.Parameter(torch.atanh(torch.tensor(float(value))))
+
+    def net(self, obs):
+        return self.z.expand(obs.shape[0], 1)
 
     def forward(self, obs):
-        return torch.full((obs.shape[0], 1), self.value)
+        return torch.tanh(self.net(obs))
 
 
 class LinearTwin(nn.Module):
@@ -110,3 +115,37 @@ def test_reward_scale_scales_the_critic_target():
     unscaled = TD3Agent(3, 2, TD3Config(), torch.Generator().manual_seed(0))
     td3_update(unscaled, batch)
     assert not all(torch.equal(a, b) for a, b in zip(unscaled.critic.parameters(), plain.critic.parameters()))
+
+
+def test_preact_penalty_adds_w_z_squared_and_pulls_a_saturated_actor_back():
+    obs = torch.zeros(4, 3)
+    z = 3.0
+    # LinearTwin: q1 = a, so the loss is -tanh(z) + w z^2
+    loss = actor_loss(ConstActor(np.tanh(z)), LinearTwin(), obs, preact_penalty=0.1)
+    assert loss.item() == pytest.approx(-np.tanh(z) + 0.1 * z * z, abs=1e-4)   # (float32 atanh)
+
+    def descend(w: float) -> float:
+        actor = ConstActor(np.tanh(5.0))                  # deep in the bound: tanh'(5) = 1.8e-4
+        opt = torch.optim.SGD(actor.parameters(), lr=0.1)
+        for _ in range(200):
+            opt.zero_grad()
+            actor_loss(actor, LinearTwin(), obs, preact_penalty=w).backward()
+            opt.step()
+        return actor.z.item()
+
+    assert descend(0.0) > 4.99                             # nothing brings it back
+    # with w = 0.1 it settles where tanh'(z) = 1 - tanh(z)^2 = 2 w z, near z = 1.03 (mu = 0.77)
+    z_w = descend(0.1)
+    assert 1 - np.tanh(z_w) ** 2 == pytest.approx(2 * 0.1 * z_w, abs=1e-3)
+    assert saturated_share(ConstActor(np.tanh(z_w)), obs) == 0.0
+    assert saturated_share(ConstActor(np.tanh(5.0)), obs) == 1.0
+
+
+def test_update_reports_the_saturated_share():
+    agent = TD3Agent(3, 2, TD3Config(policy_delay=1), torch.Generator().manual_seed(0))
+    batch = {"obs": torch.randn(8, 3), "action": torch.rand(8, 2) * 2 - 1, "reward": torch.randn(8),
+             "next_obs": torch.randn(8, 3), "done": torch.zeros(8)}
+    with torch.no_grad():
+        agent.actor.net[-1].bias.fill_(10.0)
+    m = td3_update(agent, batch)
+    assert m["actor/saturated"] == 1.0
