@@ -21,8 +21,9 @@ import numpy as np
 import torch
 
 from sim.config import ScenarioConfig
-from sim.observe import ACTION_DIM, OBS_DIM, observation_spec, observe
+from sim.observe import ACTION_DIM, GOAL_FIELDS_DEFAULT, OBS_DIM, observation_spec
 from sim.world import World
+from policies.goals import goal_function, observe_with_goals
 from policies.head import action_scale, actor_action
 from policies.networks import Actor, rowwise_actor
 from policies.residual import base_pursuit
@@ -76,8 +77,9 @@ def load(path: str | Path, kind: str | None = None) -> dict[str, Any]:
 
 
 def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
-    """Refuse a checkpoint whose observation spec differs from the one `cfg` gives."""
-    current = observation_spec(cfg)
+    """Refuse a checkpoint whose observation spec differs from the one `cfg` gives (with the checkpoint's goal
+    fields, `policies.goals`)."""
+    current = observation_spec(cfg, stored.get("goal", GOAL_FIELDS_DEFAULT))
     diffs = [f"{key}: checkpoint {stored.get(key)!r}, scenario {current[key]!r}"
              for key in sorted(set(current) | set(stored)) if stored.get(key) != current.get(key)]
     if diffs:
@@ -86,12 +88,13 @@ def check_spec(stored: dict, cfg: ScenarioConfig, where: str) -> None:
 
 
 def actor_payload(actor: Actor, role: str, cfg: ScenarioConfig, meta: dict[str, Any] | None = None,
-                  residual_scale: float = 0.0, safety_layer: bool = False, residual_base: str = "scripted") -> dict:
+                  residual_scale: float = 0.0, safety_layer: bool = False, residual_base: str = "scripted",
+                  obs_goal: str = GOAL_FIELDS_DEFAULT) -> dict:
     """`residual_scale` > 0: the actor is a correction on the pursuit `residual_base` (`policies.residual`);
     `safety_layer`: an enemy actor trained through `policies.safety`'s layer, and flown through it wherever it is
-    loaded (`ActorPolicy`)."""
+    loaded (`ActorPolicy`); `obs_goal`: what its goal fields point at (`policies.goals`), kept in the obs spec."""
     return {"kind": "actor", "role": role, "obs_dim": actor.obs_dim, "action_dim": actor.action_dim,
-            "actor": actor.state_dict(), "obs_spec": observation_spec(cfg), "scenario": cfg.to_dict(),
+            "actor": actor.state_dict(), "obs_spec": observation_spec(cfg, obs_goal), "scenario": cfg.to_dict(),
             "meta": meta or {}, "residual_scale": float(residual_scale), "safety_layer": bool(safety_layer),
             "residual_base": str(residual_base)}
 
@@ -116,10 +119,13 @@ class ActorPolicy:
     residual_scale x actor, -1, 1) x limits, so a zero actor flies exactly the base.
 
     With `safety` (enemy only; not in the paper) the enemy's action goes through `policies.safety.shield_evader`,
-    which keeps it unless it leaves no way to stay clear of the battlefield edge and the NFZs."""
+    which keeps it unless it leaves no way to stay clear of the battlefield edge and the NFZs.
+
+    `obs_goal` (pursuers; not in the paper): what the goal fields of the observations point at
+    (`policies.goals`), as the actor was trained."""
 
     def __init__(self, actor: Actor, role: str = "pursuer", residual_scale: float = 0.0, safety: bool = False,
-                 residual_base: str = "scripted"):
+                 residual_base: str = "scripted", obs_goal: str = GOAL_FIELDS_DEFAULT):
         if residual_scale and role != "pursuer":
             raise ValueError(f"residual_scale is for pursuer actors, not {role!r}")
         self.base = base_pursuit(residual_base)
@@ -127,9 +133,13 @@ class ActorPolicy:
         if safety and role != "evader":
             raise ValueError(f"the safety layer is for enemy actors, not {role!r}")
         self.actor, self.role, self.residual_scale, self.safety = actor, role, float(residual_scale), bool(safety)
+        goal_function(obs_goal)                                  # (an unknown name is refused here)
+        if obs_goal != GOAL_FIELDS_DEFAULT and role != "pursuer":
+            raise ValueError(f"obs_goal is for pursuer actors, not {role!r}")
+        self.obs_goal = obs_goal
 
     def __call__(self, world: World, cfg: ScenarioConfig) -> np.ndarray:
-        obs = observe(world, cfg)
+        obs = observe_with_goals(world, cfg, self.obs_goal)
         # row by row through fixed-shape products: an agent's action does not depend on the batch around it
         out = rowwise_actor(self.actor, obs.reshape(-1, obs.shape[-1])).reshape(*obs.shape[:-1], -1)
         return actor_action(out.astype(np.float64), action_scale(cfg),
@@ -151,6 +161,7 @@ def load_actor_policy(path: str | Path, cfg: ScenarioConfig, safety: bool = Fals
         raise CheckpointError(f"{path}: a {role} checkpoint; the safety layer is for enemy actors")
     try:
         return ActorPolicy(actor, role, float(payload.get("residual_scale", 0.0)), safety,
-                           str(payload.get("residual_base", "scripted")))   # checkpoints before the key: scripted
+                           str(payload.get("residual_base", "scripted")),   # checkpoints before the key: scripted
+                           str(payload["obs_spec"].get("goal", GOAL_FIELDS_DEFAULT)))
     except ValueError as err:
         raise CheckpointError(f"{path}: {err}") from None

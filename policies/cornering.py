@@ -55,6 +55,7 @@ import numpy as np
 
 from sim.config import ScenarioConfig
 from sim.frames import velocity_enu
+from sim.guard import guard_posts
 from sim.world import World
 from policies import guard_ring, hunting
 from policies.scripted import lead_point
@@ -110,6 +111,12 @@ def enemy_cell_edges(world: World, cfg: ScenarioConfig, centre_m: np.ndarray) ->
 
 def squeeze(world: World, cfg: ScenarioConfig) -> np.ndarray:
     """[B, A, 2]: every pursuer row flies the squeeze of the module docstring (the hunters' flight)."""
+    return hunting.fly_to(world, cfg, squeeze_goals(world, cfg), keep_clear=True)
+
+
+def squeeze_goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, U, 2] ENU (m): the point each pursuer row heads for in the squeeze (its cell edge's middle blended with
+    the lead point, or the lead point)."""
     U = world.n_pursuer_slots
     pos = world.pos_m[:, :U]
     enemy = world.pos_m[:, -1]
@@ -119,5 +126,16 @@ def squeeze(world: World, cfg: ScenarioConfig) -> np.ndarray:
     dist = np.linalg.norm(enemy[:, None] - pos, axis=-1)
     lead = lead_point(enemy, enemy_vel, dist, cfg)
     cell = shares & (dist >= CLOSE_M)
-    goal = np.where(cell[..., None], CELL_WEIGHT * middle + (1.0 - CELL_WEIGHT) * lead, lead)
-    return hunting.fly_to(world, cfg, goal, keep_clear=True)
+    return np.where(cell[..., None], CELL_WEIGHT * middle + (1.0 - CELL_WEIGHT) * lead, lead)
+
+
+def corner_goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
+    """[B, U, 2] ENU (m): where the cornering pursuit sends each pursuer, at any ratio: the guard (the first alive
+    pursuer by slot) to its post on the enemy's line in (`sim.guard.guard_posts` of a ring of one), the hunters to
+    their squeeze goal. (The guard's flight also intercepts near the PA, `policies.scripted`; this is its post.)"""
+    U = world.n_pursuer_slots
+    hunting_now = guard_ring.hunters(world)
+    ring_alive = world.alive.copy()
+    ring_alive[:, :U] &= ~hunting_now
+    post = guard_posts(world.replace(alive=ring_alive).read_only(), cfg, full_ring=True)
+    return np.where(hunting_now[..., None], squeeze_goals(world, cfg), post)

@@ -50,13 +50,14 @@ import torch
 from sim.config import ScenarioConfig
 from sim.env import BatchedPursuitEnv
 from sim.evaluate import episode_worlds, wilson_interval
-from sim.observe import ACTION_DIM, OBS_DIM, observe
+from sim.observe import ACTION_DIM, OBS_DIM
 from sim.step import step
 from sim.world import Outcome, World
 from policies import checkpoint as ckpt
 from policies.curriculum import Curriculum, Stage, ratio_ladder
 from policies.distributional import DistributionalTwinCritic, clipped_double_target, cross_entropy
 from policies.head import HeadAction, action_scale, actor_action
+from policies.goals import goal_function, observe_with_goals
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
 from policies.nstep_replay import NStepReplay
@@ -93,6 +94,8 @@ class FastTD3Config:
     noise_clip: float = _h(0.5, "target smoothing noise clip (tanh units)")
     std_min: float = _h(0.05, "least exploration noise std of a world (tanh units)")
     std_max: float = _h(0.5, "largest exploration noise std of a world (tanh units)")
+    obs_goal: str = _h("ring", "what a pursuer's goal fields point at: 'ring', the paper's encirclement slot; "
+                               "'corner', where the cornering pursuit sends it (policies.goals)")
     preact_penalty: float = _h(0.0, "adds this x mean |z|^2 of the actor's pre-tanh outputs z to its loss (keeps "
                                     "it off the tanh bounds, where its gradient vanishes; policies.td3.actor_loss)")
     actor_init_scale: float = _h(0.01, "std of the actor's last-layer weights at start (near-zero actions)")
@@ -280,7 +283,8 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
     t0 = time.perf_counter()
     cfg = stage.scenario(scenario)
     world = episode_worlds(cfg, seed, 0, episodes)
-    obs = observe(world, cfg)
+    goal = learner.cfg.obs_goal
+    obs = observe_with_goals(world, cfg, goal)
     U, T = cfg.n_pursuer_slots, cfg.max_steps
     kinds = heldout_kinds(episodes, stage.direct_share, stage.strong_share)
     enemies = TrainingEnemies()
@@ -315,7 +319,7 @@ def evaluate_heldout(learner: FastTD3, scenario: ScenarioConfig, stage: Stage, e
             result_geom = None
         else:
             result_geom = result.geometry
-        obs = observe(world, cfg, result_geom)
+        obs = observe_with_goals(world, cfg, goal, result_geom)
     T_run = t + 1
     r, e, v, qv = r[:T_run], e[:T_run], v[:T_run], qv[:T_run]
     g = np.zeros_like(r)
@@ -357,7 +361,8 @@ class Run:
         self.rng_noise, self.rng_replay, self.rng_enemy = (np.random.default_rng(k) for k in kids[:3])
         self.generator = torch.Generator().manual_seed(int(kids[3].generate_state(1, np.uint64)[0] >> 1))
         self.curriculum = Curriculum(cfg.stages, cfg.promote_at, cfg.patience)
-        self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]))
+        self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]),
+                                     pursuer_goals=goal_function(cfg.obs_goal))
         self.U = self.scenario.n_pursuer_slots
         self.learner = FastTD3(cfg, self.U, self.generator)
         self.replay = NStepReplay(cfg.replay_capacity, self.learner.critic_obs_dim, ACTION_DIM, cfg.n_step,
@@ -563,7 +568,8 @@ def save(run: Run, out: Path, record: dict) -> None:
             "curriculum_stage": dataclasses.asdict(run.curriculum.stage), "last_eval": record,
             "normalizer": {"count": run.learner.norm.count, "mean": run.learner.norm.mean.tolist(),
                            "scale": run.learner.norm.scale.tolist()}, "folded_normalizer": True}
-    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(run.learner.folded_actor(), "pursuer", run.scenario, meta))
+    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(run.learner.folded_actor(), "pursuer", run.scenario, meta,
+                                                     obs_goal=cfg.obs_goal))
     ckpt.save(out / "learner.pt", {"kind": "fast_td3_learner", "config": dataclasses.asdict(cfg),
                                    "actor": run.learner.actor.state_dict(), "critic": run.learner.critic.state_dict(),
                                    "normalizer": run.learner.norm.state_dict(),

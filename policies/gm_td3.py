@@ -72,7 +72,8 @@ from policies.replay import GeneticMemory
 from policies.run_folder import documented as _h, open_run_folder
 
 # the files a checkpoint's git_commit is marked dirty for
-SOURCES = ("policies/gm_td3.py", "policies/fast_td3.py", "policies/evolution.py", "sim")
+SOURCES = ("policies/gm_td3.py", "policies/fast_td3.py", "policies/evolution.py", "policies/goals.py",
+           "policies/cornering.py", "sim")
 
 
 @dataclass(frozen=True)
@@ -462,7 +463,7 @@ def save(run: GMTD3, out: Path, record: dict, best: dict, stopped_by: str, confi
             "curriculum_stage": dataclasses.asdict(run.curriculum.stage), "last_eval": record,
             "init": "random (no scripted base, no clone, no residual)", "folded_normalizer": True}
     scenario = run.base_scenario.replace(speed_ratio=cfg.validation_ratio)
-    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(actor, "pursuer", scenario, meta))
+    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(actor, "pursuer", scenario, meta, obs_goal=cfg.fast.obs_goal))
     ckpt.save(out / "learner.pt", {"kind": "gm_td3_learner", "config": cfg.to_dict(),
                                    "actor": run.learner.actor.state_dict(), "critic": run.learner.critic.state_dict(),
                                    "normalizer": run.learner.norm.state_dict(), "population": run.pop.clone(),

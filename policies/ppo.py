@@ -58,6 +58,7 @@ from sim.observe import ACTION_DIM, OBS_DIM
 from sim.world import Outcome
 from policies import checkpoint as ckpt
 from policies import scripted
+from policies.goals import goal_function
 from policies.head import action_scale, actor_action
 from policies.networks import Actor, init_module_
 from policies.normalize import RunningNormalizer, fold_into_actor
@@ -65,7 +66,7 @@ from policies.run_folder import documented as _h, open_run_folder
 from policies.training_enemies import TrainingEnemies, draw_kinds
 
 LOG_2PI = math.log(2.0 * math.pi)
-SOURCES = ("policies/ppo.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
+SOURCES = ("policies/ppo.py", "policies/goals.py", "policies/cornering.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
 
 
 @dataclass(frozen=True)
@@ -81,6 +82,8 @@ class PPOConfig:
     attacker_share: float = _h(0.0, "share of the worlds flown against the suite's planning and feinting attackers "
                                     "(half each, drawn per world at each reset, policies.training_enemies); the "
                                     "rest against the scripted enemy")
+    obs_goal: str = _h("ring", "what a pursuer's goal fields point at: 'ring', the paper's encirclement slot; "
+                               "'corner', where the cornering pursuit sends it (policies.goals)")
     gamma: float = _h(0.99, "discount per 0.5 s step")
     gae_lambda: float = _h(0.95, "GAE lambda (1: Monte-Carlo advantages, 0: one-step TD)")
     reward_scale: float = _h(0.1, "the value net learns returns of reward x this (terminal +-50 becomes +-5)")
@@ -262,7 +265,8 @@ class Run:
         kids = np.random.SeedSequence(cfg.seed).spawn(2)
         self.generator = torch.Generator().manual_seed(int(kids[0].generate_state(1, np.uint64)[0] >> 1))
         self.learner = PPOLearner(cfg, self.generator)
-        self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]))
+        self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]),
+                                     pursuer_goals=goal_function(cfg.obs_goal))
         self.U = self.scenario.n_pursuer_slots
         self.scale = action_scale(self.scenario)
         self.obs = self.env.reset()
@@ -428,7 +432,7 @@ def final_eval(run: Run) -> dict:
         return {}
     t0 = time.perf_counter()
     scen = run.scenario.replace(speed_ratio=cfg.final_eval_ratio)
-    report = evaluate(scen, ckpt.ActorPolicy(run.learner.folded_actor()), scripted.evader, cfg.final_eval_episodes,
+    report = evaluate(scen, ckpt.ActorPolicy(run.learner.folded_actor(), obs_goal=cfg.obs_goal), scripted.evader, cfg.final_eval_episodes,
                       cfg.final_eval_seed)
     run.timers["eval"] += time.perf_counter() - t0
     s = report.success
@@ -477,7 +481,8 @@ def save(run: Run, out: Path, record: dict, stopped_by: str, config_path: str | 
             "log_std": run.learner.log_std.detach().tolist(), "last_iteration": record,
             "init": "random (no scripted base, no clone, no residual)", "folded_normalizer": True}
     meta = json.loads(json.dumps(meta))     # plain Python values only (the checkpoint loads with weights_only)
-    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(run.learner.folded_actor(), "pursuer", run.scenario, meta))
+    ckpt.save(out / "pursuer.pt", ckpt.actor_payload(run.learner.folded_actor(), "pursuer", run.scenario, meta,
+                                                     obs_goal=cfg.obs_goal))
     ckpt.save(out / "learner.pt", {"kind": "ppo_learner", "config": cfg.to_dict(),
                                    "actor": run.learner.actor.state_dict(), "log_std": run.learner.log_std.detach(),
                                    "value": run.learner.value.state_dict(),

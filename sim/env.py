@@ -14,14 +14,18 @@
 
 Observations are `sim.observe.observe`'s: `OBS_DIM` values per UAV (version `OBS_VERSION`, 4: the paper's 16, then
 10 project-choice extras, documented in `sim.observe`'s docstring); agents not alive observe zeros.
+`pursuer_goals(world, cfg) -> [B, U, 2]` (ENU, m), if given, is where the pursuers' goal fields point
+(`sim.observe.observe`'s `goal_m`; `policies.goals` names the choices).
 """
 
 from __future__ import annotations
 
+from typing import Callable
+
 import numpy as np
 
 from sim.config import ScenarioConfig
-from sim.observe import observe
+from sim.observe import observe as _observe
 from sim.scenario import reset_where, sample_worlds
 from sim.step import step
 from sim.world import Outcome, World
@@ -29,8 +33,9 @@ from sim.world import Outcome, World
 
 class BatchedPursuitEnv:
     def __init__(self, cfg: ScenarioConfig, batch_size: int, seed: int | np.random.SeedSequence = 0,
-                 auto_reset: bool = True):
+                 auto_reset: bool = True, pursuer_goals: Callable[[World, ScenarioConfig], np.ndarray] | None = None):
         self.cfg = cfg
+        self.pursuer_goals = pursuer_goals
         self.batch_size = batch_size
         self.auto_reset = auto_reset
         self._seed = seed
@@ -47,14 +52,19 @@ class BatchedPursuitEnv:
             self.rng = np.random.default_rng(seed)
         self.world = sample_worlds(self.cfg, self.rng, self.batch_size)
         self._return[:] = 0.0
-        return observe(self.world, self.cfg)
+        return self.observe(self.world)
+
+    def observe(self, world: World, geom=None) -> np.ndarray:
+        """[B, A, OBS_DIM] observations of `world` (with this env's pursuer goals)."""
+        goal_m = None if self.pursuer_goals is None else self.pursuer_goals(world, self.cfg)
+        return _observe(world, self.cfg, geom, goal_m)
 
     def step(self, actions: np.ndarray):
         if self.world is None:
             raise RuntimeError("call reset() before step()")
         before = self.world
         world, result = step(before, actions, self.cfg)
-        obs = observe(world, self.cfg, result.geometry)
+        obs = self.observe(world, result.geometry)
         self._return += result.rewards
         done = world.outcome != Outcome.RUNNING
         truncated = world.outcome == Outcome.TIMEOUT
@@ -70,7 +80,7 @@ class BatchedPursuitEnv:
             info["final_world"] = world
             if self.auto_reset:
                 world = reset_where(world, done, self.cfg, self.rng)
-                fresh = observe(world.index(np.flatnonzero(done)), self.cfg)
+                fresh = self.observe(world.index(np.flatnonzero(done)))
                 obs[done] = fresh
                 self._return[done] = 0.0
         self.world = world

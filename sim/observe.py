@@ -54,9 +54,15 @@ ACTION_DIM = len(ACTION_FIELDS)
 SLICE = {name: i for i, name in enumerate(OBS_FIELDS)}
 
 
-def observation_spec(cfg: ScenarioConfig) -> dict:
-    """What a policy trained on these observations depends on; checkpoints store it and compare on load."""
-    return {
+GOAL_FIELDS_DEFAULT = "ring"   # the paper's goal fields: each pursuer's encirclement slot (`sim.encircle`)
+
+
+def observation_spec(cfg: ScenarioConfig, goal: str = GOAL_FIELDS_DEFAULT) -> dict:
+    """What a policy trained on these observations depends on; checkpoints store it and compare on load.
+    `goal` names what a pursuer's goal fields (goal_dist, goal_bearing) point at when it is not the paper's
+    encirclement slot (`observe`'s `goal_m`; the names are `policies.goals.GOALS`); only then is it in the spec,
+    so the specs stored before the key still match."""
+    spec = {
         "version": OBS_VERSION,
         "fields": list(OBS_FIELDS),
         "actions": list(ACTION_FIELDS),
@@ -66,6 +72,9 @@ def observation_spec(cfg: ScenarioConfig) -> dict:
         },
         "action_limits": {"accel_max_m_s2": cfg.accel_max_m_s2, "heading_rate_max_rad_s": cfg.heading_rate_max_rad_s},
     }
+    if goal != GOAL_FIELDS_DEFAULT:
+        spec["goal"] = goal
+    return spec
 
 
 def goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
@@ -76,8 +85,11 @@ def goals(world: World, cfg: ScenarioConfig) -> np.ndarray:
     return goal
 
 
-def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> np.ndarray:
-    """[B, A, OBS_DIM] float32 normalised observations of every UAV."""
+def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None,
+            goal_m: np.ndarray | None = None) -> np.ndarray:
+    """[B, A, OBS_DIM] float32 normalised observations of every UAV. `goal_m` [B, U, 2] (ENU, m), if given: the
+    point each pursuer's goal fields point at, instead of its encirclement slot (project choice; the observation
+    spec then names it, `observation_spec(cfg, goal)`)."""
     geom = geometry(world) if geom is None else geom
     tracks = radar(world, geom, cfg)
     _, v_max = speed_limits(cfg, world.n_agents)
@@ -96,7 +108,7 @@ def observe(world: World, cfg: ScenarioConfig, geom: Geometry | None = None) -> 
     pos_xy = pos.transpose(2, 0, 1)                                                                # [2, B, A]
     pa = world.pa_center_m.T                                                                       # [2, B]
     rel = np.empty((2, B, A, 5))
-    rel[:, :, :-1, 0] = rendezvous_points(world, cfg).transpose(2, 0, 1)
+    rel[:, :, :-1, 0] = (rendezvous_points(world, cfg) if goal_m is None else goal_m).transpose(2, 0, 1)
     rel[:, :, -1, 0] = pa
     rel[:, :, :, 1] = pa[..., None]
     rel[:, :, :, 2] = pos_xy.reshape(2, -1)[:, target]

@@ -310,3 +310,19 @@ def test_preact_penalty_brings_a_saturated_actor_off_its_bounds():
     assert saturated_after(0.0) == (1.0, 1.0)                     # the tanh gradient has vanished
     first, last = saturated_after(0.5)
     assert first == 1.0 and last == 0.0
+
+
+def test_obs_goal_reaches_the_replay_and_the_checkpoint(tmp_path):
+    from policies import checkpoint as ckpt
+    from policies.fast_td3 import Run, save
+    from policies.goals import observe_with_goals
+
+    scenario = ScenarioConfig(time_limit_s=15.0)
+    run = Run(_tiny(obs_goal="corner"), scenario)
+    for _ in range(3):
+        assert np.array_equal(run.obs, observe_with_goals(run.env.world, run.env.cfg, "corner"))
+        run.collect()
+    save(run, tmp_path, {})
+    assert ckpt.load_actor_policy(tmp_path / "pursuer.pt", scenario).obs_goal == "corner"
+    with pytest.raises(ValueError, match="obs_goal 'cell'"):
+        Run(_tiny(obs_goal="cell"), scenario)
