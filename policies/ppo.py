@@ -66,7 +66,8 @@ from policies.run_folder import documented as _h, open_run_folder
 from policies.training_enemies import TrainingEnemies, draw_kinds
 
 LOG_2PI = math.log(2.0 * math.pi)
-SOURCES = ("policies/ppo.py", "policies/goals.py", "policies/cornering.py", "sim")   # a checkpoint's git_commit is marked dirty if these are
+# a checkpoint's git_commit is marked dirty if these have uncommitted changes
+SOURCES = ("policies/ppo.py", "policies/goals.py", "policies/cornering.py", "sim")
 
 
 @dataclass(frozen=True)
@@ -432,8 +433,8 @@ def final_eval(run: Run) -> dict:
         return {}
     t0 = time.perf_counter()
     scen = run.scenario.replace(speed_ratio=cfg.final_eval_ratio)
-    report = evaluate(scen, ckpt.ActorPolicy(run.learner.folded_actor(), obs_goal=cfg.obs_goal), scripted.evader, cfg.final_eval_episodes,
-                      cfg.final_eval_seed)
+    report = evaluate(scen, ckpt.ActorPolicy(run.learner.folded_actor(), obs_goal=cfg.obs_goal), scripted.evader,
+                      cfg.final_eval_episodes, cfg.final_eval_seed)
     run.timers["eval"] += time.perf_counter() - t0
     s = report.success
     return {"episodes": s.episodes, "captured": s.count, "speed_ratio": cfg.final_eval_ratio,

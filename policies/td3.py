@@ -34,10 +34,10 @@ class TD3Config:
                                     # -alpha Q / mean|Q| + mean (mu(s) - a)^2 over the batch's stored actions
     reward_scale: float = 1.0       # not in the paper: the critics learn Q of reward * reward_scale (terminal rewards
                                     # of +-200 made Q targets of hundreds that the critic fitted poorly)
-    preact_penalty: float = 0.0     # not in the paper: adds preact_penalty x mean |z|^2 to the actor loss, z the actor's
-                                    # pre-tanh output. Without it the residual actors ran to the tanh bounds on every
-                                    # state (a constant correction), where tanh's gradient vanishes and nothing
-                                    # brings them back (docs/notebook/2026-12-25-the-cornering-pursuit.md)
+    preact_penalty: float = 0.0     # not in the paper: adds preact_penalty x mean |z|^2 to the actor loss, z the
+                                    # actor's pre-tanh output. Without it the residual actors ran to the tanh bounds
+                                    # on every state (a constant correction), where tanh's gradient vanishes and
+                                    # nothing brings them back (docs/notebook/, 2026-12-25-the-critic-sees-no-correction)
 
 
 class TD3Agent:
