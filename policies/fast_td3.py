@@ -96,6 +96,8 @@ class FastTD3Config:
     std_max: float = _h(0.5, "largest exploration noise std of a world (tanh units)")
     obs_goal: str = _h("ring", "what a pursuer's goal fields point at: 'ring', the paper's encirclement slot; "
                                "'corner', where the cornering pursuit sends it (policies.goals)")
+    goal_reward_per_m: float = _h(0.0, "shaping: reward per metre a pursuer closes on its goal point in a step "
+                                       "(the goal fields' point, obs_goal), potential-based (sim.env); 0: none")
     preact_penalty: float = _h(0.0, "adds this x mean |z|^2 of the actor's pre-tanh outputs z to its loss (keeps "
                                     "it off the tanh bounds, where its gradient vanishes; policies.td3.actor_loss)")
     actor_init_scale: float = _h(0.01, "std of the actor's last-layer weights at start (near-zero actions)")
@@ -362,7 +364,8 @@ class Run:
         self.generator = torch.Generator().manual_seed(int(kids[3].generate_state(1, np.uint64)[0] >> 1))
         self.curriculum = Curriculum(cfg.stages, cfg.promote_at, cfg.patience)
         self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]),
-                                     pursuer_goals=goal_function(cfg.obs_goal))
+                                     pursuer_goals=goal_function(cfg.obs_goal),
+                                     goal_reward_per_m=cfg.goal_reward_per_m)
         self.U = self.scenario.n_pursuer_slots
         self.learner = FastTD3(cfg, self.U, self.generator)
         self.replay = NStepReplay(cfg.replay_capacity, self.learner.critic_obs_dim, ACTION_DIM, cfg.n_step,

@@ -85,6 +85,8 @@ class PPOConfig:
                                     "rest against the scripted enemy")
     obs_goal: str = _h("ring", "what a pursuer's goal fields point at: 'ring', the paper's encirclement slot; "
                                "'corner', where the cornering pursuit sends it (policies.goals)")
+    goal_reward_per_m: float = _h(0.0, "shaping: reward per metre a pursuer closes on its goal point in a step "
+                                       "(the goal fields' point, obs_goal), potential-based (sim.env); 0: none")
     gamma: float = _h(0.99, "discount per 0.5 s step")
     gae_lambda: float = _h(0.95, "GAE lambda (1: Monte-Carlo advantages, 0: one-step TD)")
     reward_scale: float = _h(0.1, "the value net learns returns of reward x this (terminal +-50 becomes +-5)")
@@ -267,7 +269,8 @@ class Run:
         self.generator = torch.Generator().manual_seed(int(kids[0].generate_state(1, np.uint64)[0] >> 1))
         self.learner = PPOLearner(cfg, self.generator)
         self.env = BatchedPursuitEnv(self.scenario, cfg.n_worlds, seed=np.random.SeedSequence([cfg.seed, 1]),
-                                     pursuer_goals=goal_function(cfg.obs_goal))
+                                     pursuer_goals=goal_function(cfg.obs_goal),
+                                     goal_reward_per_m=cfg.goal_reward_per_m)
         self.U = self.scenario.n_pursuer_slots
         self.scale = action_scale(self.scenario)
         self.obs = self.env.reset()

@@ -16,6 +16,12 @@ Observations are `sim.observe.observe`'s: `OBS_DIM` values per UAV (version `OBS
 10 project-choice extras, documented in `sim.observe`'s docstring); agents not alive observe zeros.
 `pursuer_goals(world, cfg) -> [B, U, 2]` (ENU, m), if given, is where the pursuers' goal fields point
 (`sim.observe.observe`'s `goal_m`; `policies.goals` names the choices).
+`goal_reward_per_m` (project choice, not in the paper; 0 by default): every acting pursuer is also paid this much
+per metre it closes on its goal point in a step, `w (d_goal(s) - d_goal(s'))`, each distance to the goal of its own
+state (the goal fields' point: `pursuer_goals`, else the encirclement slot). This is potential-based shaping with
+the potential -w d_goal (Ng, Harada & Russell, ICML 1999): over an episode it sums to w (d_goal at the start -
+d_goal at the end), so it credits each step that follows the goal without paying for anything else. It is in the
+returned rewards and in `episode_return`.
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from typing import Callable
 import numpy as np
 
 from sim.config import ScenarioConfig
+from sim.encircle import rendezvous_points
 from sim.observe import observe as _observe
 from sim.scenario import reset_where, sample_worlds
 from sim.step import step
@@ -33,9 +40,14 @@ from sim.world import Outcome, World
 
 class BatchedPursuitEnv:
     def __init__(self, cfg: ScenarioConfig, batch_size: int, seed: int | np.random.SeedSequence = 0,
-                 auto_reset: bool = True, pursuer_goals: Callable[[World, ScenarioConfig], np.ndarray] | None = None):
+                 auto_reset: bool = True, pursuer_goals: Callable[[World, ScenarioConfig], np.ndarray] | None = None,
+                 goal_reward_per_m: float = 0.0):
+        if not np.isfinite(goal_reward_per_m):
+            raise ValueError(f"goal_reward_per_m must be finite, not {goal_reward_per_m}")
         self.cfg = cfg
         self.pursuer_goals = pursuer_goals
+        self.goal_reward_per_m = float(goal_reward_per_m)
+        self._goal_dist_m: np.ndarray | None = None     # [B, U] each pursuer's distance to its goal in self.world
         self.batch_size = batch_size
         self.auto_reset = auto_reset
         self._seed = seed
@@ -52,26 +64,42 @@ class BatchedPursuitEnv:
             self.rng = np.random.default_rng(seed)
         self.world = sample_worlds(self.cfg, self.rng, self.batch_size)
         self._return[:] = 0.0
-        return self.observe(self.world)
+        obs, self._goal_dist_m = self._observe(self.world)
+        return obs
 
     def observe(self, world: World, geom=None) -> np.ndarray:
         """[B, A, OBS_DIM] observations of `world` (with this env's pursuer goals)."""
         goal_m = None if self.pursuer_goals is None else self.pursuer_goals(world, self.cfg)
         return _observe(world, self.cfg, geom, goal_m)
 
+    def _observe(self, world: World, geom=None) -> tuple[np.ndarray, np.ndarray | None]:
+        """(observations, [B, U] each pursuer's distance to its goal point (m), None without the goal reward)."""
+        if not self.goal_reward_per_m:
+            return self.observe(world, geom), None
+        goal_m = (rendezvous_points(world, self.cfg) if self.pursuer_goals is None
+                  else self.pursuer_goals(world, self.cfg))
+        obs = _observe(world, self.cfg, geom, None if self.pursuer_goals is None else goal_m)
+        to_goal = goal_m - world.pos_m[:, :world.n_pursuer_slots]
+        return obs, np.hypot(to_goal[..., 0], to_goal[..., 1])
+
     def step(self, actions: np.ndarray):
         if self.world is None:
             raise RuntimeError("call reset() before step()")
         before = self.world
         world, result = step(before, actions, self.cfg)
-        obs = self.observe(world, result.geometry)
-        self._return += result.rewards
+        obs, goal_dist_m = self._observe(world, result.geometry)
+        acting = before.alive & (before.outcome == Outcome.RUNNING)[:, None]
+        rewards = result.rewards
+        if goal_dist_m is not None:
+            rewards = rewards.copy()
+            U = world.n_pursuer_slots
+            rewards[:, :U] += np.where(acting[:, :U], self.goal_reward_per_m * (self._goal_dist_m - goal_dist_m), 0.0)
+        self._return += rewards
         done = world.outcome != Outcome.RUNNING
         truncated = world.outcome == Outcome.TIMEOUT
         ended = done & ~truncated
         terminated = (result.lost | ended[:, None]) & before.alive
-        info = {"acting": before.alive & (before.outcome == Outcome.RUNNING)[:, None], "done": done,
-                "outcome": world.outcome, "lost": result.lost}
+        info = {"acting": acting, "done": done, "outcome": world.outcome, "lost": result.lost}
         if done.any():
             info["final_obs"] = obs.copy()
             info["final_outcome"] = world.outcome.copy()
@@ -80,8 +108,11 @@ class BatchedPursuitEnv:
             info["final_world"] = world
             if self.auto_reset:
                 world = reset_where(world, done, self.cfg, self.rng)
-                fresh = self.observe(world.index(np.flatnonzero(done)))
+                fresh, fresh_goal_dist_m = self._observe(world.index(np.flatnonzero(done)))
                 obs[done] = fresh
+                if goal_dist_m is not None:
+                    goal_dist_m[done] = fresh_goal_dist_m
                 self._return[done] = 0.0
         self.world = world
-        return obs, result.rewards, terminated, truncated, info
+        self._goal_dist_m = goal_dist_m
+        return obs, rewards, terminated, truncated, info
