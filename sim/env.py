@@ -21,7 +21,8 @@ per metre it closes on its goal point in a step, `w (d_goal(s) - d_goal(s'))`, e
 state (the goal fields' point: `pursuer_goals`, else the encirclement slot). This is potential-based shaping with
 the potential -w d_goal (Ng, Harada & Russell, ICML 1999): over an episode it sums to w (d_goal at the start -
 d_goal at the end), so it credits each step that follows the goal without paying for anything else. It is in the
-returned rewards and in `episode_return`.
+returned rewards and in `episode_return`. Undiscounted on purpose: the exact form, gamma Phi(s') - Phi(s), would add
+w (1 - gamma) d_goal(s') a step, a small pay for staying far from the goal.
 """
 
 from __future__ import annotations
