@@ -70,16 +70,16 @@ class BatchedPursuitEnv:
 
     def observe(self, world: World, geom=None) -> np.ndarray:
         """[B, A, OBS_DIM] observations of `world` (with this env's pursuer goals)."""
-        goal_m = None if self.pursuer_goals is None else self.pursuer_goals(world, self.cfg)
-        return _observe(world, self.cfg, geom, goal_m)
+        return self._observe(world, geom)[0]
 
     def _observe(self, world: World, geom=None) -> tuple[np.ndarray, np.ndarray | None]:
         """(observations, [B, U] each pursuer's distance to its goal point (m), None without the goal reward)."""
+        goal_m = None if self.pursuer_goals is None else self.pursuer_goals(world, self.cfg)
+        obs = _observe(world, self.cfg, geom, goal_m)
         if not self.goal_reward_per_m:
-            return self.observe(world, geom), None
-        goal_m = (rendezvous_points(world, self.cfg) if self.pursuer_goals is None
-                  else self.pursuer_goals(world, self.cfg))
-        obs = _observe(world, self.cfg, geom, None if self.pursuer_goals is None else goal_m)
+            return obs, None
+        if goal_m is None:                               # the goal fields' default: the encirclement slot
+            goal_m = rendezvous_points(world, self.cfg)
         to_goal = goal_m - world.pos_m[:, :world.n_pursuer_slots]
         return obs, np.hypot(to_goal[..., 0], to_goal[..., 1])
 
